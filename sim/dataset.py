@@ -1,0 +1,157 @@
+"""On-disk demonstration episodes: one compressed `.npz` file per episode (numpy only, no PyBullet).
+
+Written by `msarnn collect` (`sim.collect`), read by training (`msarnn.data`). Schema version 1:
+
+    left, right   (T, H, W, 3) uint8   RGB stereo images, T = 150, H = 128, W = 256 by default
+    motor         (T, D) float32       observed motor vector R_t, D = 13 (order: robot_hal.interface)
+    target        (T, D) float32       the 13-D target sent at step t (after observing R_t)
+    stages        (T, K) bool          task stage flags after step t, K = len(meta["stage_names"])
+    meta          0-d str array        JSON: schema_version, package_version, task, seed, stage_names,
+                                       control_rate_hz, task_settings, success, ...
+
+Files are named `episode_XXXXXX.npz` by episode index. Writes are atomic (temporary file, fsync,
+rename), so a killed collection never leaves a half-written episode behind.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+ARRAY_KEYS = ("left", "right", "motor", "target", "stages")
+REQUIRED_META = ("schema_version", "package_version", "task", "seed", "stage_names", "control_rate_hz")
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, truncated, or does not match the schema. The message names the file."""
+
+
+@dataclass
+class Episode:
+    left: np.ndarray
+    right: np.ndarray
+    motor: np.ndarray
+    target: np.ndarray
+    stages: np.ndarray
+    meta: dict
+
+    @property
+    def length(self) -> int:
+        return int(self.motor.shape[0])
+
+
+def episode_path(out_dir: str | Path, index: int) -> Path:
+    return Path(out_dir) / f"episode_{index:06d}.npz"
+
+
+def write_episode(path: str | Path, episode: Episode) -> None:
+    """Validate and write atomically (tmp file in the same folder, fsync, os.replace)."""
+    path = Path(path)
+    meta = dict(episode.meta)
+    meta.setdefault("schema_version", SCHEMA_VERSION)
+    _validate_arrays(path, episode.left, episode.right, episode.motor, episode.target, episode.stages, meta)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(
+                f,
+                left=episode.left,
+                right=episode.right,
+                motor=episode.motor.astype(np.float32),
+                target=episode.target.astype(np.float32),
+                stages=episode.stages.astype(bool),
+                meta=np.array(json.dumps(meta, sort_keys=True)),
+            )
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_meta(path: str | Path) -> dict:
+    """Read only the JSON metadata of an episode file (fast; validates the schema version)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "meta" not in z.files:
+                raise DatasetError(f"{path}: no 'meta' entry; not an episode file (entries: {sorted(z.files)})")
+            meta = json.loads(str(z["meta"]))
+    except DatasetError:
+        raise
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: file not found") from None
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+        raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
+    _validate_meta(path, meta)
+    return meta
+
+
+def load_episode(path: str | Path) -> Episode:
+    """Load and fully validate one episode; raises DatasetError naming the file and the problem."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in (*ARRAY_KEYS, "meta") if k not in z.files]
+            if missing:
+                raise DatasetError(f"{path}: missing entries {missing}; schema v{SCHEMA_VERSION} needs {list(ARRAY_KEYS) + ['meta']}")
+            arrays = {k: z[k] for k in ARRAY_KEYS}
+            meta = json.loads(str(z["meta"]))
+    except DatasetError:
+        raise
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: file not found") from None
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as e:
+        raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
+    _validate_arrays(path, arrays["left"], arrays["right"], arrays["motor"], arrays["target"], arrays["stages"], meta)
+    return Episode(meta=meta, **arrays)
+
+
+def list_episodes(data_dir: str | Path) -> list[Path]:
+    """Episode files in a folder, sorted by index. Raises DatasetError when the folder has none."""
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise DatasetError(f"{data_dir}: not a folder")
+    files = sorted(data_dir.glob("episode_*.npz"))
+    if not files:
+        raise DatasetError(f"{data_dir}: no episode_*.npz files")
+    return files
+
+
+def _validate_meta(path: Path, meta: dict) -> None:
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{path}: meta is not a JSON object")
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise DatasetError(f"{path}: meta lacks {missing}")
+    if meta["schema_version"] != SCHEMA_VERSION:
+        raise DatasetError(
+            f"{path}: schema_version {meta['schema_version']!r}; this version reads schema_version {SCHEMA_VERSION} only"
+        )
+
+
+def _validate_arrays(path: Path, left, right, motor, target, stages, meta: dict) -> None:
+    _validate_meta(path, meta)
+    for name, img in (("left", left), ("right", right)):
+        if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3:
+            raise DatasetError(f"{path}: '{name}' must be (T, H, W, 3) uint8, got {img.shape} {img.dtype}")
+    if left.shape != right.shape:
+        raise DatasetError(f"{path}: 'left' {left.shape} and 'right' {right.shape} differ")
+    T = left.shape[0]
+    for name, arr in (("motor", motor), ("target", target)):
+        if arr.shape != (T, 13):
+            raise DatasetError(f"{path}: '{name}' must be (T={T}, 13), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise DatasetError(f"{path}: '{name}' holds non-finite values")
+    k = len(meta["stage_names"])
+    if stages.shape != (T, k):
+        raise DatasetError(f"{path}: 'stages' must be (T={T}, K={k}) for stage_names {meta['stage_names']}, got {stages.shape}")
