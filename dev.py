@@ -5,7 +5,7 @@
     python3 dev.py test     # set up, then run the test suite
     python3 dev.py msarnn ARGS...   # set up, then run any msarnn subcommand
 
-Only Python (3.10+) must be installed beforehand. The set-up installs the package in editable mode with
+Only Python (3.11+) must be installed beforehand. The set-up installs the package in editable mode with
 the versions pinned in constraints.txt (torch 2.13.0, CPU build); it re-runs only when pyproject.toml or
 constraints.txt change.
 """
