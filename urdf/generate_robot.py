@@ -44,6 +44,11 @@ HEAD = (0.14, 0.22, 0.12)  # head box, centred NECK_H + HEAD_z/2 above the torso
 ZED = (0.033, 0.175, 0.030)  # ZED-like camera body
 CAM_TILT = math.radians(40.0)  # fixed downward pitch of the camera
 BASELINE = 0.12  # stereo baseline between the two optical centres
+LENS_DEPTH = 0.004  # the lens cylinders stand this far out of the camera body
+# The optical centre sits this far in front of the lens: every triangle of the camera's own body must
+# lie clearly behind the eye, or TinyRenderer mis-clips one that reaches the eye plane and whole
+# frames come out black (seen at 1 pose in 150 of an expert episode with the eye on the lens face).
+EYE_CLEARANCE = 0.005
 SHOULDER_XYZ = (0.04, 0.15, 0.72)  # shoulder mounts in the torso frame (y mirrored for the left arm)
 SHOULDER_W = 0.08  # j1 -> j2, outward
 UPPER_A, UPPER_B = 0.19, 0.19  # j2 -> j3 -> j4 (upper arm 0.38)
@@ -259,7 +264,7 @@ def build_torso_and_head(links: list[Link], joints: list[Joint]) -> None:
     links.append(Link("head_link", [neck, head]))
     joints.append(Joint("head_joint", "fixed", "torso_link", "head_link", xyz=(0, 0, TORSO[2])))
     body = Part("box", ZED, (0, 0, 0), mass=0.16, material="zed_black")
-    lenses = [Part("cylinder", (0.011, 0.004), (ZED[0] / 2 + 0.002, s * BASELINE / 2, 0), (0, PI / 2, 0),
+    lenses = [Part("cylinder", (0.011, LENS_DEPTH), (ZED[0] / 2 + LENS_DEPTH / 2, s * BASELINE / 2, 0), (0, PI / 2, 0),
                    mass=0.002, material="lens_blue", collide=False) for s in (1, -1)]
     links.append(Link("zed_camera", [body, *lenses]))
     cam_x = HEAD[0] / 2 + ZED[0] / 2
@@ -269,7 +274,7 @@ def build_torso_and_head(links: list[Link], joints: list[Joint]) -> None:
     for side, s in (("left", 1), ("right", -1)):
         links.append(Link(f"cam_{side}_optical"))
         joints.append(Joint(f"cam_{side}_optical_joint", "fixed", "zed_camera", f"cam_{side}_optical",
-                            xyz=(ZED[0] / 2, s * BASELINE / 2, 0), rpy=optical))
+                            xyz=(ZED[0] / 2 + LENS_DEPTH + EYE_CLEARANCE, s * BASELINE / 2, 0), rpy=optical))
 
 
 def arm_links(p: str) -> list[Link]:

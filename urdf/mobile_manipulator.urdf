@@ -288,11 +288,11 @@
   </joint>
   <joint name="cam_left_optical_joint" type="fixed">
     <parent link="zed_camera"/><child link="cam_left_optical"/>
-    <origin xyz="0.0165 0.06 0" rpy="-1.57079633 0 -1.57079633"/>
+    <origin xyz="0.0255 0.06 0" rpy="-1.57079633 0 -1.57079633"/>
   </joint>
   <joint name="cam_right_optical_joint" type="fixed">
     <parent link="zed_camera"/><child link="cam_right_optical"/>
-    <origin xyz="0.0165 -0.06 0" rpy="-1.57079633 0 -1.57079633"/>
+    <origin xyz="0.0255 -0.06 0" rpy="-1.57079633 0 -1.57079633"/>
   </joint>
   <joint name="r_shoulder_mount_joint" type="fixed">
     <parent link="torso_link"/><child link="r_shoulder_mount"/>
