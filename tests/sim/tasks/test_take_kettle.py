@@ -1,0 +1,83 @@
+"""take_kettle: stage checks on hand-set states, a deterministic and successful expert episode."""
+import numpy as np
+import pytest
+
+from sim.episode import run_task_episode
+from sim.tasks import TaskConfig
+from sim.tasks.take_kettle import HOLD_STEPS, TakeKettle
+from sim.world import World, WorldConfig
+
+
+@pytest.fixture
+def world():
+    w = World(WorldConfig(task="take_kettle", seed=0, render=False))
+    yield w
+    w.close()
+
+
+def _raise_kettle(world, dz):
+    c, task = world.client, world.task
+    pos, quat = c.getBasePositionAndOrientation(task.kettle_id)
+    c.resetBasePositionAndOrientation(task.kettle_id, [pos[0], pos[1], task.initial["z"] + dz], quat)
+
+
+def test_untouched_kettle_has_no_stage(world):
+    for _ in range(3):
+        world.client.stepSimulation()
+        assert world.task.update().tolist() == [False, False]
+    assert not world.task.handle_held()
+    assert abs(world.task.height_gain()) < 0.005
+
+
+def test_lift_needs_height_held_for_a_second(world):
+    task: TakeKettle = world.task
+    task.handle_held = lambda: True  # as if the gripper held the handle
+    _raise_kettle(world, 0.12)
+    for k in range(HOLD_STEPS - 1):
+        assert task.update().tolist() == [True, False], k
+    assert task.update().tolist() == [True, True]
+    task.handle_held = lambda: False  # dropped: lift is gone, the grasp event stays
+    assert task.update().tolist() == [True, False]
+
+
+def test_too_low_lift_fails(world):
+    task = world.task
+    task.handle_held = lambda: True
+    _raise_kettle(world, 0.08)
+    for _ in range(2 * HOLD_STEPS):
+        flags = task.update()
+    assert flags.tolist() == [True, False]
+
+
+def test_raised_but_not_held_is_no_stage(world):
+    _raise_kettle(world, 0.15)
+    for _ in range(2 * HOLD_STEPS):
+        flags = world.task.update()
+    assert flags.tolist() == [False, False]
+
+
+def test_yaw_is_randomized_within_jitter():
+    yaws = []
+    for seed in range(4):
+        cfg = WorldConfig(task="take_kettle", seed=seed, task_config=TaskConfig(yaw_jitter=0.5), render=False)
+        with World(cfg) as w:
+            yaws.append(w.task.initial["yaw"])
+    from sim.tasks.take_kettle import HANDLE_YAW
+    assert np.all(np.abs(np.array(yaws) - HANDLE_YAW) <= 0.5)
+    assert np.ptp(yaws) > 0.1
+
+
+def test_expert_episode_succeeds_and_is_deterministic():
+    results = []
+    for _ in range(2):
+        cfg = WorldConfig(task="take_kettle", seed=11, task_config=TaskConfig(lateral_offset=-0.15, yaw_jitter=0.52),
+                          render=False)
+        with World(cfg) as w:
+            expert = w.task.make_expert()
+            ep = run_task_episode(w, expert, 150)
+            results.append((ep.log.final_motor.copy(), ep.flags.copy(), ep.log.n_clipped, w.task.assist.attached))
+    (m0, f0, clip0, held0), (m1, f1, _, _) = results
+    assert np.array_equal(m0, m1) and np.array_equal(f0, f1)
+    assert f0[-1].tolist() == [True, True]
+    assert clip0 == 0
+    assert held0 is not None  # still in the hand at the end
