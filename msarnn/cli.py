@@ -125,14 +125,104 @@ def build_parser() -> argparse.ArgumentParser:
     else:
         add_train_cli(sub)
 
-    try:
-        from sim.cli_rollout import add_cli as add_rollout_cli
-    except ImportError as e:
-        if "sim.cli_rollout" not in str(e):
-            raise
-    else:
-        add_rollout_cli(sub)
+    p = _sub(sub, "eval", "run closed-loop episodes of a policy on a scenario; records episodes.jsonl, summary, table",
+             "msarnn eval --policy checkpoints/place_coffee/msa --scenario scenarios/place_coffee/nominal.toml --episodes 10 --video")
+    p.add_argument("--policy", required=True, help='"expert" or a checkpoint (folder or .json)')
+    p.add_argument("--scenario", required=True, help="scenario TOML (docs/scenarios.md)")
+    p.add_argument("--episodes", type=int, default=None, help="override the scenario's episode count")
+    p.add_argument("--out", default=None, help="run folder (default runs/eval/<task>-<condition>-<policy>)")
+    p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.set_defaults(func=_cmd_eval)
+
+    p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool; resumable; writes the report",
+             "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume")
+    p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--resume", action="store_true", help="run only the episodes not yet recorded in --out")
+    p.add_argument("--episodes", type=int, default=None, help="override every scenario's episode count")
+    p.add_argument("--videos", type=int, default=0, help="write MP4s for the first N episodes")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = _sub(sub, "report", "write report.md (k/n, rate, 99%% Wilson CI per stage), report.png and summary.json",
+             "msarnn report runs/table3")
+    p.add_argument("run", help="a run folder holding episodes.jsonl")
+    p.set_defaults(func=_cmd_report)
+
+    p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
+             "msarnn demo --out runs/demo --workers 2")
+    p.add_argument("--out", default="runs/demo")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--sweep", default=None, help="sweep file (default: scenarios/sweeps/demo.toml)")
+    p.set_defaults(func=_cmd_demo)
     return parser
+
+
+# ------------------------------------------------------------------------------ eval / sweep / demo
+def _print_rows(rows, out) -> None:
+    from sim.report import to_markdown
+
+    print(to_markdown(rows, title=f"Results ({out})"))
+
+
+def _cmd_eval(args) -> int:
+    from sim.scenario import PolicyRef, Sweep, load_scenario
+    from sim.sweep import run_sweep
+
+    scn = load_scenario(args.scenario)
+    if args.episodes is not None:
+        scn = scn.with_episodes(args.episodes)
+    name = "expert" if args.policy == "expert" else Path(args.policy).stem
+    out = Path(args.out or f"runs/eval/{scn.task}-{scn.name}-{name}")
+    sweep = Sweep(path=scn.path, name=f"eval {scn.task}/{scn.name}", description="", scenarios=(scn,),
+                  policies=(PolicyRef(name=name, path=args.policy),))
+    rows = run_sweep(sweep, out, workers=args.workers, resume=args.resume,
+                     videos=scn.episodes if args.video else 0)
+    _print_rows(rows, out)
+    print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from sim.sweep import run_sweep
+
+    rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
+                     videos=args.videos)
+    _print_rows(rows, args.out)
+    print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from sim.report import write_report
+
+    rows = write_report(args.run)
+    _print_rows(rows, args.run)
+    print(f"wrote {Path(args.run) / 'report.md'}, {Path(args.run) / 'report.png'}, {Path(args.run) / 'summary.json'}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    import shutil
+
+    from sim.demo import demo_sweep
+
+    sweep, using = demo_sweep(args.sweep)
+    out = Path(args.out)
+    if (out / "episodes.jsonl").exists():  # the demo's own folder: start it afresh each time
+        shutil.rmtree(out)
+    print(f"msarnn demo: {len(sweep.scenarios)} scenarios × {len(sweep.policies)} policies on the headless twin ({using})")
+    from sim.sweep import run_sweep
+
+    rows = run_sweep(sweep, out, workers=args.workers, videos=1, title="msarnn demo")
+    _print_rows(rows, out)
+    videos = sorted((out / "videos").glob("*.mp4"))
+    print(f"report: {out / 'report.md'}\nchart:  {out / 'report.png'}")
+    if videos:
+        print(f"video:  {videos[0]}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

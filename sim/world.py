@@ -73,12 +73,15 @@ class World:
             client=c, render=config.render, control_rate_hz=CONTROL_RATE_HZ, servo_rate_hz=SERVO_RATE_HZ
         )
         self.task = task_cls(self, config.task_config, np.random.default_rng([config.seed, 0]))
+        n_before = c.getNumBodies()
         self.task.build()
+        self.task_body_ids = [c.getBodyUniqueId(i) for i in range(n_before, c.getNumBodies())]
         self.visuals = None
         if config.visual is not None:
             from sim.visual import apply_visuals
 
-            self.visuals = apply_visuals(c, config.visual, table_frame=self.table, rng=np.random.default_rng([config.seed, 1]))
+            self.visuals = apply_visuals(c, config.visual, table_frame=self.table, rng=np.random.default_rng([config.seed, 1]),
+                                         keep_out=self._task_footprints())
             settings = self.visuals.render_settings_kwargs
             if settings:
                 from robot_hal.pybullet_robot import RenderSettings
@@ -88,10 +91,31 @@ class World:
                 self.robot.step_hooks.append(lambda: self.visuals.update(self.robot.sim_time))
 
     def _make_floor(self) -> int:
+        """The floor and a room around the scene: the cameras always see lit geometry (TinyRenderer
+        leaves empty space unlit, so lighting conditions would not apply there)."""
         c = self.client
         col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[5, 5, 0.01])
         vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[5, 5, 0.01], rgbaColor=[0.55, 0.55, 0.52, 1])
-        return c.createMultiBody(0, col, vis, basePosition=[0, 0, -0.01])
+        floor = c.createMultiBody(0, col, vis, basePosition=[0, 0, -0.01])
+        wall = [0.86, 0.84, 0.78, 1]
+        for pos, half in (([2.2, 0, 1.25], [0.02, 3.0, 1.25]), ([0, 3.0, 1.25], [3.0, 0.02, 1.25]),
+                          ([0, -3.0, 1.25], [3.0, 0.02, 1.25]), ([-3.0, 0, 1.25], [0.02, 3.0, 1.25])):
+            v = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=wall)
+            c.createMultiBody(0, -1, v, basePosition=pos)
+        return floor
+
+    def _task_footprints(self) -> list[tuple[float, float, float]]:
+        """(x, y, radius) circles in the table frame around the task's objects, kept clear of distractors."""
+        out = []
+        cx, cy = self.table.center[0], self.table.center[1]
+        for body in self.task_body_ids:
+            try:
+                lo, hi = self.client.getAABB(body)
+            except pybullet.error:  # soft bodies have no AABB query; the container around them does
+                continue
+            r = 0.5 * float(np.hypot(hi[0] - lo[0], hi[1] - lo[1]))
+            out.append((0.5 * (lo[0] + hi[0]) - cx, 0.5 * (lo[1] + hi[1]) - cy, r))
+        return out
 
     def reset(self) -> Observation:
         """Put the robot at the task's start pose; returns the first observation."""

@@ -1,0 +1,119 @@
+"""Closed-loop evaluation episodes: a scenario episode × a policy → one record (and optionally a video).
+
+    spec = load_scenario("scenarios/take_kettle/low_light.toml").episode(4)
+    rec = run_scenario_episode(spec, policy_ref="expert", policy_name="expert", video_path=None)
+    # rec: {"task", "condition", "policy", "episode", "seed", "stages": {name: bool}, "success",
+    #       "movement_distance_m", "tcp_distance_m", "latency_ms": {...}, "refused", "clipped", ...}
+
+The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
+`sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
+A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path
+(an `msarnn.policy.MSARNNPolicy`, one CPU thread). Checkpoints are loaded once per process.
+"""
+from __future__ import annotations
+
+import functools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim.scenario import EpisodeSpec
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def resolve_checkpoint(ref: str, base: Path | None = None) -> Path:
+    """A checkpoint path as written in a sweep or on the command line → an existing path.
+    Relative paths are tried against the working directory, `base` (the sweep file's folder) and the
+    project root, in that order."""
+    p = Path(ref)
+    candidates = [p] if p.is_absolute() else [Path.cwd() / p, *([base / p] if base else []), PROJECT_ROOT / p]
+    for c in candidates:
+        if c.exists():
+            return c
+    raise FileNotFoundError(f"checkpoint {ref!r} not found (tried {', '.join(str(c) for c in candidates)})")
+
+
+@functools.lru_cache(maxsize=8)
+def _load_msarnn(path: str):
+    from msarnn.policy import MSARNNPolicy
+
+    return MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)
+
+
+def make_policy(ref: str, world, base: Path | None = None):
+    """"expert" → the task's scripted expert for this world; otherwise a checkpoint path → MSARNN."""
+    if ref == "expert":
+        return world.task.make_expert()
+    policy = _load_msarnn(str(resolve_checkpoint(ref, base)))
+    task = getattr(policy, "task", None)
+    if task not in (None, world.task.name):
+        raise ValueError(f"checkpoint {ref} was trained on task {task!r}; this scenario's task is {world.task.name!r}")
+    return policy
+
+
+def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | None = None,
+                         video_path: str | Path | None = None, base: Path | None = None) -> dict:
+    """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md)."""
+    from sim.episode import run_task_episode
+    from sim.tasks import TaskConfig
+    from sim.world import World, WorldConfig
+
+    t0 = time.perf_counter()
+    frames: list[np.ndarray] = []
+    tcp_path = [0.0]
+    last_tcp: list = [None]
+
+    # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
+    render = policy_ref != "expert" or video_path is not None
+    with World(WorldConfig(task=spec.task, seed=spec.seed, task_config=TaskConfig(**spec.task_config_kwargs()),
+                           visual=spec, render=render)) as world:
+        policy = make_policy(policy_ref, world, base)
+
+        def on_step(t, obs, action, res, flags):
+            pos = np.asarray(world.robot.link_pose("r_tcp")[0])
+            if last_tcp[0] is not None:
+                tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
+            last_tcp[0] = pos
+            if video_path is not None:
+                from sim.video import compose_frame
+
+                info = action.info or {}
+                frames.append(compose_frame(
+                    obs.left, obs.right, dict(zip(world.task.stage_names, map(bool, flags))), step=t,
+                    points={"left": info.get("points_left"), "right": info.get("points_right")},
+                    predicted={"left": info.get("pred_points_left"), "right": info.get("pred_points_right")},
+                    title=f"{spec.task} {spec.label} {policy_name or policy_ref}"))
+
+        ep = run_task_episode(world, policy, spec.horizon, on_step=on_step)
+    if video_path is not None and frames:
+        from sim.video import write_mp4
+
+        write_mp4(frames, video_path)
+    lat = ep.log.latency * 1e3
+    return {
+        "task": spec.task,
+        "condition": spec.scenario,
+        "label": spec.label,
+        "policy": policy_name or policy_ref,
+        "policy_ref": policy_ref,
+        "episode": spec.episode,
+        "seed": spec.seed,
+        "start_distance": spec.start_distance,
+        "lateral_offset": spec.lateral_offset,
+        "start_kind": spec.start_kind,
+        "horizon": spec.horizon,
+        "stages": ep.stages(),
+        "success": ep.success,
+        "movement_distance_m": round(ep.log.base_distance, 5),
+        "arm_distance_rad": round(ep.log.arm_distance, 5),
+        "tcp_distance_m": round(tcp_path[0], 5),
+        "latency_ms": {"mean": float(lat.mean()), "std": float(lat.std(ddof=1)) if len(lat) > 1 else 0.0,
+                       "n": int(len(lat)), "p50": float(np.median(lat)), "max": float(lat.max())},
+        "latency_ms_mean": float(lat.mean()),
+        "refused": ep.log.n_refused,
+        "clipped": ep.log.n_clipped,
+        "duration_s": round(time.perf_counter() - t0, 3),
+        "video": str(video_path) if video_path is not None and frames else None,
+    }

@@ -1,0 +1,46 @@
+"""Sweeps: the CI sweep of the expert over nominal scenarios; a killed sweep resumes to identical results."""
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sim.report import load_episodes
+from sim.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+CI_SWEEP = ROOT / "scenarios" / "sweeps" / "ci.toml"
+
+
+def _table(run_dir):
+    recs = load_episodes(run_dir)
+    return sorted((r["task"], r["condition"], r["policy"], r["episode"], json.dumps(r["stages"]),
+                   r["movement_distance_m"], r["seed"]) for r in recs)
+
+
+@pytest.mark.slow
+def test_ci_sweep_expert_nominal_and_resume(tmp_path):
+    ref = tmp_path / "ref"
+    rows = run_sweep(CI_SWEEP, ref, workers=2, quiet=True)
+    assert (ref / "report.md").exists() and (ref / "report.png").exists()
+    assert sum(r.n for r in rows) == len(load_episodes(ref)) > 0
+    for r in rows:  # the scripted expert solves the nominal scenarios
+        assert r.final.k == r.final.n, r
+
+    cut = tmp_path / "cut"
+    code = f"from sim.sweep import run_sweep; run_sweep({str(CI_SWEEP)!r}, {str(cut)!r}, workers=1, quiet=True)"
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    log = cut / "episodes.jsonl"
+    deadline = time.monotonic() + 120
+    while (not log.exists() or not log.read_text().strip()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.kill()
+    proc.wait()
+    n_before = len(load_episodes(cut))
+    assert 0 < n_before < len(load_episodes(ref)), "the kill should land mid-sweep"
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_sweep(CI_SWEEP, cut, workers=1, quiet=True)
+    run_sweep(CI_SWEEP, cut, workers=2, resume=True, quiet=True)
+    assert _table(cut) == _table(ref)
