@@ -1,0 +1,226 @@
+"""open_microwave: pull a microwave's hinged door open by its handle (articulated-object task).
+
+Scene: `urdf/objects/microwave.urdf` stands on the table, its front (door) facing the robot. The door
+is hinged on its right (-y) vertical edge; joint `door_hinge` turns about the body's +z, 0 = closed,
+a positive angle swings the free edge (with the vertical handle bar) toward the robot. The hinge has
+joint friction (a zero-velocity motor of `DOOR_FRICTION` N·m) and a little damping, so the door
+stays where it is left. The microwave's (x, y, yaw) are jittered around `NOMINAL_OFFSET` from the
+table centre (uniform, ±`config.position_jitter` m, ±`config.yaw_jitter` rad); its size is scaled
+by `config.size_scale` (PyBullet globalScaling).
+
+Stages (the paper's two-stage criteria, from privileged state; `update()` once per control step):
+    insert — latched: a finger link touches the handle or the door while the TCP is at the handle
+             (within `INSERT_RADIUS` of the bar's axis, between its ends); i.e. the fingers engaged it.
+    pull   — current state: the door angle exceeds `OPEN_ANGLE` (60°) now.
+
+The expert (`OpenMicrowaveExpert`): drive to the working pose, pre-grasp in front of the handle,
+approach, close on the bar (a friction grip: pads of lateral friction 1.2 on a bar of 1.2; no grasp
+assist needed), pull the handle along the door's arc about the hinge axis to 85° (planned from the
+hinge pose and the door angle observed when the pull starts; the wrist turns with the door) while the
+base backs off, open, retreat along the gripper axis, and hold. The working base pose is planned from
+the microwave's pose (facing it, the handle at a fixed place in the base frame), so the robot drives
+there from any start (lateral offset, start distance).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pybullet
+
+from sim.experts import (
+    WAYPOINT_IK, CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert,
+    PlannedPhase, heading, min_jerk_fractions, pose, rotation_z, steps_for, with_base, with_fingers,
+)
+from sim.tasks.base import Task, register
+
+OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"
+MICROWAVE_URDF = OBJECT_DIR / "microwave.urdf"
+
+NOMINAL_OFFSET = (0.14, -0.05)  # m, microwave footprint centre relative to the table-top centre (x, y)
+DOOR_FRICTION = 0.3  # N·m, hinge friction (velocity motor holding 0 rad/s with this much torque)
+DOOR_DAMPING = 0.2  # N·m·s/rad
+OPEN_ANGLE = math.radians(60.0)
+INSERT_RADIUS = 0.04  # m (at size_scale 1), TCP distance from the handle axis that counts as "at the handle"
+HANDLE_HALF_LENGTH = 0.08  # m (at size_scale 1), half the bar's length (urdf)
+
+
+@register
+class OpenMicrowave(Task):
+    name = "open_microwave"
+    stage_names = ("insert", "pull")
+
+    def build(self) -> None:
+        c, cfg, table = self.client, self.config, self.world.table
+        jx, jy = self.rng.uniform(-cfg.position_jitter, cfg.position_jitter, size=2)
+        yaw = float(self.rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter))
+        pos = [table.center[0] + NOMINAL_OFFSET[0] + jx, table.center[1] + NOMINAL_OFFSET[1] + jy, table.center[2]]
+        self.body_id = c.loadURDF(
+            str(MICROWAVE_URDF), basePosition=pos, baseOrientation=c.getQuaternionFromEuler([0, 0, yaw]),
+            globalScaling=cfg.size_scale,
+        )
+        joints = {c.getJointInfo(self.body_id, j)[1].decode(): j for j in range(c.getNumJoints(self.body_id))}
+        links = {c.getJointInfo(self.body_id, j)[12].decode(): j for j in range(c.getNumJoints(self.body_id))}
+        self.hinge_joint = joints["door_hinge"]
+        self.door_link = links["door"]
+        self.handle_link = links["handle"]
+        c.setJointMotorControl2(self.body_id, self.hinge_joint, pybullet.VELOCITY_CONTROL, targetVelocity=0.0,
+                                force=DOOR_FRICTION)
+        c.changeDynamics(self.body_id, self.door_link, jointDamping=DOOR_DAMPING)
+        robot = self.world.robot
+        self._finger_links = (robot.link_index("r_finger_l_link"), robot.link_index("r_finger_r_link"))
+        self._scale = float(cfg.size_scale)
+
+    # ------------------------------------------------------------------ privileged state
+    def door_angle(self) -> float:
+        """The door's opening angle [rad] (0 closed, positive open)."""
+        return float(self.client.getJointState(self.body_id, self.hinge_joint)[0])
+
+    def _link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        st = self.client.getLinkState(self.body_id, link, computeForwardKinematics=True)
+        rot = np.array(self.client.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+        return np.array(st[4]), rot
+
+    def handle_frame(self, angle: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World pose (position (3,), rotation (3, 3)) of the handle-bar frame (centre of the bar; its z
+        along the bar, -x pointing out of the door's face) with the door at `angle` [rad] (now when None)."""
+        hinge_p, hinge_r = self._link_frame(self.door_link)  # the door frame lies on the hinge axis
+        handle_p, handle_r = self._link_frame(self.handle_link)
+        if angle is None:
+            return handle_p, handle_r
+        # the door frame's z is the hinge axis (+z of the body); turn the current frame by the difference
+        turn = hinge_r @ rotation_z(angle - self.door_angle()) @ hinge_r.T
+        return hinge_p + turn @ (handle_p - hinge_p), turn @ handle_r
+
+    def hinge_axis(self) -> tuple[np.ndarray, np.ndarray]:
+        """A point on the hinge axis (3,) and its unit direction (3,) (positive angle = right-hand turn about it)."""
+        p, r = self._link_frame(self.door_link)
+        return p, r[:, 2]
+
+    def tcp_at_handle(self) -> bool:
+        """Whether the TCP lies within INSERT_RADIUS of the bar's axis, between the bar's ends."""
+        tcp, _ = self.world.robot.link_pose("r_tcp")
+        p, r = self.handle_frame()
+        local = r.T @ (tcp - p)
+        return bool(math.hypot(local[0], local[1]) <= INSERT_RADIUS * self._scale
+                    and abs(local[2]) <= HANDLE_HALF_LENGTH * self._scale)
+
+    def fingers_touch_door(self) -> bool:
+        """Whether any finger link touches the handle or the door (contacts after the last substep)."""
+        c, rid = self.client, self.world.robot.body_id
+        for finger in self._finger_links:
+            for link in (self.handle_link, self.door_link):
+                if c.getContactPoints(bodyA=rid, bodyB=self.body_id, linkIndexA=finger, linkIndexB=link):
+                    return True
+        return False
+
+    # ------------------------------------------------------------------ Task
+    def update(self) -> np.ndarray:
+        if not self.flags[0] and self.fingers_touch_door() and self.tcp_at_handle():
+            self.flags[0] = True
+        self.flags[1] = self.door_angle() > OPEN_ANGLE
+        return self.flags
+
+    def make_expert(self) -> "OpenMicrowaveExpert":
+        return OpenMicrowaveExpert(self)
+
+
+# ---------------------------------------------------------------------- the expert
+PREGRASP_BACK = 0.08  # m, pre-grasp TCP distance in front of the bar (along the door's outward normal)
+GRASP_DEPTH = 0.004  # m, TCP this far past the bar's axis toward the door (bar well between the pads)
+WORK_OFFSET = (0.56, 0.04)  # m, the closed handle's position in the base frame at the working pose (x, y)
+PULL_ANGLE = math.radians(85.0)  # door angle the pull aims for (> OPEN_ANGLE with margin)
+PULL_BASE_SHIFT = (-0.16, -0.06)  # m, base displacement over the pull, in the working base frame (x, y)
+PULL_SPEED = 0.7  # rad/s peak door rate during the pull
+PREGRASP_OPENING = 0.03  # m per finger before closing on the bar (r = 12 mm): 18 mm clearance a side
+RETREAT = 0.08  # m the TCP backs out of the handle along the gripper axis after releasing
+
+
+class ArcPull(PlannedPhase):
+    """Pull the grasped handle along the door's arc: the door angle (observed at the phase start) goes to
+    `angle` on a min-jerk profile, the TCP follows the handle frame at each angle (the grasp offset
+    `grasp()` (4, 4) in the handle frame stays fixed, so the wrist turns with the door), and the base
+    shifts by `base_shift` (x, y in the base frame of the phase start) meanwhile. Slowed down, like
+    CartesianMove, until no DoF needs more than 0.9 of its per-period step limit."""
+
+    def __init__(self, name: str, task: OpenMicrowave, grasp: Callable[[], np.ndarray], angle: float,
+                 base_shift: tuple[float, float], speed: float = PULL_SPEED) -> None:
+        super().__init__(name)
+        self.task, self.grasp, self.angle = task, grasp, angle
+        self.base_shift, self.speed = base_shift, speed
+
+    def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
+        a0, grasp = self.task.door_angle(), self.grasp()
+        shift = rotation_z(float(q[11]))[:2, :2] @ np.asarray(self.base_shift)
+        n = steps_for(np.array([self.angle - a0]), np.array([self.speed * ctx.dt]), 2)
+        for _ in range(4):
+            path, cur, failures = np.empty((n, len(q))), np.array(q, dtype=np.float64), 0
+            for k, s in enumerate(min_jerk_fractions(n)):
+                p, r = self.task.handle_frame(a0 + s * (self.angle - a0))
+                cur[9:11] = q[9:11] + s * shift
+                cur, ok = ctx.ik(pose(p, r) @ grasp, cur, WAYPOINT_IK)
+                failures += 0 if ok else 1
+                path[k] = cur
+            peak = np.max(np.abs(np.diff(np.vstack([q[None, :], path]), axis=0)) / ctx.max_step)
+            if peak <= 0.9:
+                break
+            n = int(math.ceil(n * peak / 0.8))
+        ctx.ik_failures += failures
+        return path
+
+
+class OpenMicrowaveExpert(PhaseExpert):
+    """Scripted expert of open_microwave (see the module docstring); deterministic given the world."""
+
+    def __init__(self, task: OpenMicrowave) -> None:
+        self.task = task
+        super().__init__(ExpertContext(task.world.robot))
+
+    def _grasp_options(self) -> list[np.ndarray]:
+        """TCP poses (4, 4) in the handle frame that grasp the bar: approach along the handle's +x (into
+        the door), fingers closing across the bar; the TCP x axis up along the bar first (from the drive's arm
+        pose the wrist then turns through the pull far from its limits), down as the fallback."""
+        depth = GRASP_DEPTH * self.task._scale
+        return [pose([depth, 0.0, 0.0], np.column_stack([[0.0, 0.0, up], [0.0, -up, 0.0], [1.0, 0.0, 0.0]]))
+                for up in (1.0, -1.0)]
+
+    def _work_base(self) -> np.ndarray:
+        """(3,) base (x, y, yaw) facing the microwave with the closed handle at WORK_OFFSET in the base frame."""
+        p, r = self.task.handle_frame(0.0)
+        yaw = heading(r)
+        return np.array([*(p[:2] - rotation_z(yaw)[:2, :2] @ np.asarray(WORK_OFFSET)), yaw])
+
+    def phases(self) -> list:
+        task = self.task
+        plan: dict = {}
+
+        def handle_world(ctx, q, back):
+            p, r = task.handle_frame()
+            return pose(p, r) @ plan["grasp"] @ pose([0.0, 0.0, -back])
+
+        def drive(ctx, q):
+            base = self._work_base()
+            q_at = with_base(q, base)
+            p, r = task.handle_frame()
+            back = pose([0.0, 0.0, -PREGRASP_BACK * task._scale])
+            for g in self._grasp_options():  # the first that IK reaches
+                sol, ok = ctx.ik(pose(p, r) @ g @ back, q_at)
+                if ok:
+                    break
+            ctx.ik_failures += 0 if ok else 1
+            plan["grasp"] = g
+            return with_fingers(sol, PREGRASP_OPENING * task._scale)
+
+        return [
+            JointMove("drive", drive, speed=0.85),
+            CartesianMove("approach", lambda ctx, q: handle_world(ctx, q, 0.0), speed=0.15),
+            GripperMove("close", 0.0, speed=0.9),
+            Hold("squeeze", 2),
+            ArcPull("pull", task, lambda: plan["grasp"], PULL_ANGLE, PULL_BASE_SHIFT),
+            GripperMove("release", PREGRASP_OPENING * task._scale, speed=0.9),
+            CartesianMove("retreat", lambda ctx, q: ctx.tcp_pose(q) @ pose([0.0, 0.0, -RETREAT]), speed=0.2),
+            Hold("rest", 1),
+        ]
+
