@@ -207,21 +207,27 @@ def _cmd_report(args) -> int:
 def _cmd_demo(args) -> int:
     import shutil
 
-    from sim.demo import demo_sweep
+    from sim.demo import demo_sweeps
+    from sim.sweep import run_sweep
 
-    sweep, using = demo_sweep(args.sweep)
+    sweeps = demo_sweeps(args.sweep)
     out = Path(args.out)
     if (out / "episodes.jsonl").exists():  # the demo's own folder: start it afresh each time
         shutil.rmtree(out)
-    print(f"msarnn demo: {len(sweep.scenarios)} scenarios × {len(sweep.policies)} policies on the headless twin ({using})")
-    from sim.sweep import run_sweep
-
-    rows = run_sweep(sweep, out, workers=args.workers, videos=1, title="msarnn demo")
+    for sw in sweeps:
+        tasks = sorted({s.task for s in sw.scenarios})
+        print(f"msarnn demo: {sw.policies[0].name} on {len(sw.scenarios)} scenarios ({', '.join(tasks)}), "
+              f"headless twin")
+    if len(sweeps) == 1:
+        print("msarnn demo: no shipped MSARNN checkpoint found under checkpoints/; the scripted expert runs alone")
+    rows = None
+    for i, sw in enumerate(sweeps):  # one folder, one report: later sweeps resume into it
+        rows = run_sweep(sw, out, workers=args.workers, resume=i > 0, videos=1, title="msarnn demo")
     _print_rows(rows, out)
     videos = sorted((out / "videos").glob("*.mp4"))
     print(f"report: {out / 'report.md'}\nchart:  {out / 'report.png'}")
-    if videos:
-        print(f"video:  {videos[0]}")
+    for v in videos:
+        print(f"video:  {v}")
     return 0
 
 

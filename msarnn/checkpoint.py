@@ -1,0 +1,247 @@
+"""Self-describing checkpoints: safetensors weights + optimizer state + a JSON description.
+
+    save_checkpoint(run / "checkpoints" / "step_00001000", model, normalizer, step=1000,
+                    train_config=cfg, optimizer=opt)
+    ckpt = load_checkpoint(run)                # a checkpoint folder, or a run folder (its latest)
+    model = ckpt.build_model()                 # MSARNN with the weights, eval mode
+    ckpt.check_model_config(expected_cfg)      # CheckpointError naming both sides on mismatch
+
+A checkpoint is one folder:
+    model.safetensors      the model state_dict (weights and BatchNorm running statistics), float32
+    optimizer.safetensors  Adam's per-parameter tensors ("state/<i>/<name>"), param_groups as JSON
+                           in the safetensors metadata (absent for weights-only checkpoints)
+    checkpoint.json        format, package_version, step, variant, image_size [H, W], num_points,
+                           hidden sizes, the full model config, motor normalization stats
+                           (mean/std per DoF), recipe, the resolved training config, metrics,
+                           data (folder, training and validation episode file names)
+The folder is written under a temporary name and renamed into place, so a checkpoint that exists
+is complete; a killed save leaves at most a `*.tmp-*` folder, ignored and cleaned up later.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+from safetensors import safe_open
+
+from msarnn.config import ModelConfig, TrainConfig, config_to_dict, model_config_from_dict
+from msarnn.data import MotorNormalizer
+
+CHECKPOINT_FORMAT = 1
+MODEL_FILE = "model.safetensors"
+OPTIM_FILE = "optimizer.safetensors"
+META_FILE = "checkpoint.json"
+STEP_PREFIX = "step_"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, incomplete, or does not match what the caller expects."""
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("stereo-msarnn")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare source tree
+        return "0+unknown"
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+    sd = optimizer.state_dict()
+    tensors = {}
+    for idx, st in sd["state"].items():
+        for name, value in st.items():
+            if not isinstance(value, torch.Tensor):
+                value = torch.tensor(value)
+            tensors[f"state/{idx}/{name}"] = value.detach().cpu().contiguous()
+    return tensors, {"param_groups": sd["param_groups"]}
+
+
+def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: MotorNormalizer, *, step: int,
+                    train_config: TrainConfig | None = None, optimizer: torch.optim.Optimizer | None = None,
+                    metrics: dict | None = None, data: dict | None = None) -> Path:
+    """Write a complete checkpoint folder atomically (tmp folder + rename). Returns its path."""
+    directory = Path(directory)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    cfg: ModelConfig = model.config
+    tmp = Path(tempfile.mkdtemp(prefix=directory.name + ".tmp-", dir=directory.parent))
+    try:
+        state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+        save_file(state, str(tmp / MODEL_FILE), metadata={"step": str(step), "variant": cfg.variant})
+        if optimizer is not None:
+            tensors, groups = _optimizer_tensors(optimizer)
+            save_file(tensors, str(tmp / OPTIM_FILE), metadata={"step": str(step), "param_groups": json.dumps(groups["param_groups"])})
+        meta = {
+            "format": CHECKPOINT_FORMAT,
+            "package_version": package_version(),
+            "torch_version": torch.__version__,
+            "step": int(step),
+            "variant": cfg.variant,
+            "image_size": [cfg.image_height, cfg.image_width],
+            "num_points": cfg.num_points,
+            "hidden": {"point": cfg.point_hidden, "motor": cfg.motor_hidden,
+                       "high": 2 * cfg.point_hidden + cfg.motor_hidden},
+            "model": config_to_dict(cfg),
+            "normalization": {"kind": "zscore", **normalizer.to_dict()},
+            "recipe": train_config.recipe if train_config is not None else None,
+            "train_config": config_to_dict(train_config) if train_config is not None else None,
+            "metrics": metrics or {},
+            "data": data or {},
+            "point_convention": "(row, col) in [0, 1]: row = h/(H-1) from the top, col = w/(W-1) from the left",
+        }
+        with open(tmp / META_FILE, "w") as f:
+            json.dump(meta, f, indent=2)
+            f.flush()
+            os.fsync(f.fileno())
+        _fsync_dir(tmp)
+        if directory.exists():  # re-saving the same step: move the old one aside first
+            old = directory.with_name(directory.name + ".old-" + tmp.name[-8:])
+            os.replace(directory, old)
+            os.replace(tmp, directory)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, directory)
+        _fsync_dir(directory.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return directory
+
+
+def step_checkpoints(run_dir: str | Path) -> list[Path]:
+    """Complete step_* checkpoint folders under run_dir/checkpoints, oldest first."""
+    root = Path(run_dir) / "checkpoints"
+    if not root.is_dir():
+        return []
+    found = [p for p in root.iterdir() if p.is_dir() and p.name.startswith(STEP_PREFIX)
+             and ".tmp-" not in p.name and ".old-" not in p.name and (p / META_FILE).is_file()]
+    return sorted(found, key=lambda p: int(p.name[len(STEP_PREFIX):]))
+
+
+def step_dir(run_dir: str | Path, step: int) -> Path:
+    return Path(run_dir) / "checkpoints" / f"{STEP_PREFIX}{step:08d}"
+
+
+def prune_checkpoints(run_dir: str | Path, keep: int) -> None:
+    """Keep the `keep` newest step checkpoints; remove older ones and stale temporary folders."""
+    ckpts = step_checkpoints(run_dir)
+    for p in ckpts[:-keep] if keep > 0 else ckpts:
+        shutil.rmtree(p, ignore_errors=True)
+    root = Path(run_dir) / "checkpoints"
+    if root.is_dir():
+        for p in root.iterdir():
+            if ".tmp-" in p.name or ".old-" in p.name:
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def resolve_checkpoint_dir(path: str | Path) -> Path:
+    """A checkpoint folder as is; a run folder → its newest step checkpoint."""
+    path = Path(path)
+    if (path / META_FILE).is_file():
+        return path
+    ckpts = step_checkpoints(path)
+    if ckpts:
+        return ckpts[-1]
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such checkpoint or run folder")
+    raise CheckpointError(f"{path}: neither a checkpoint folder (no {META_FILE}) nor a run folder with checkpoints/step_*")
+
+
+@dataclass
+class Checkpoint:
+    path: Path
+    meta: dict
+    model_config: ModelConfig
+    normalizer: MotorNormalizer
+    state_dict: dict[str, torch.Tensor] = field(repr=False)
+
+    @property
+    def step(self) -> int:
+        return int(self.meta["step"])
+
+    def check_model_config(self, expected: ModelConfig, what: str = "the requested model") -> None:
+        """Raise CheckpointError listing every architecture field that differs (variant first)."""
+        a, b = config_to_dict(self.model_config), config_to_dict(expected)
+        diffs = [k for k in a if a[k] != b[k]]
+        if diffs:
+            diffs.sort(key=lambda k: k != "variant")
+            detail = "; ".join(f"{k}: checkpoint has {a[k]!r}, {what} has {b[k]!r}" for k in diffs)
+            raise CheckpointError(f"{self.path}: checkpoint does not match {what} ({detail})")
+
+    def build_model(self, device: str | torch.device = "cpu"):
+        from msarnn.model import MSARNN
+
+        model = MSARNN(self.model_config)
+        load_weights(model, self)
+        return model.to(device).eval()
+
+
+def load_checkpoint(path: str | Path, expect_variant: str | None = None) -> Checkpoint:
+    """Read a checkpoint (folder, or a run folder's newest). `expect_variant` guards against mix-ups."""
+    d = resolve_checkpoint_dir(path)
+    try:
+        meta = json.loads((d / META_FILE).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{d / META_FILE}: unreadable checkpoint description ({e})") from None
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{d}: checkpoint format {meta.get('format')!r}; this version reads format {CHECKPOINT_FORMAT}")
+    if expect_variant is not None and meta.get("variant") != expect_variant:
+        raise CheckpointError(f"{d}: checkpoint is variant {meta.get('variant')!r} but variant {expect_variant!r} was requested")
+    try:
+        model_cfg = model_config_from_dict(meta["model"], str(d / META_FILE))
+        normalizer = MotorNormalizer.from_dict(meta["normalization"])
+        state = load_file(str(d / MODEL_FILE))
+    except (KeyError, OSError, ValueError) as e:
+        raise CheckpointError(f"{d}: incomplete or corrupt checkpoint ({type(e).__name__}: {e})") from None
+    if normalizer.mean.shape != (model_cfg.motor_dim,):
+        raise CheckpointError(f"{d}: normalization stats have {normalizer.mean.shape[0]} DoF, model has D={model_cfg.motor_dim}")
+    return Checkpoint(path=d, meta=meta, model_config=model_cfg, normalizer=normalizer, state_dict=state)
+
+
+def load_weights(model: torch.nn.Module, ckpt: Checkpoint) -> None:
+    """Load ckpt's weights into `model`; architecture mismatches raise CheckpointError naming both."""
+    ckpt.check_model_config(model.config, "the model")
+    own = model.state_dict()
+    missing = sorted(set(own) - set(ckpt.state_dict))
+    extra = sorted(set(ckpt.state_dict) - set(own))
+    shapes = [f"{k}: checkpoint {tuple(ckpt.state_dict[k].shape)} vs model {tuple(v.shape)}"
+              for k, v in own.items() if k in ckpt.state_dict and tuple(ckpt.state_dict[k].shape) != tuple(v.shape)]
+    if missing or extra or shapes:
+        raise CheckpointError(f"{ckpt.path}: weights do not fit the model (missing {missing[:5]}, unexpected {extra[:5]}, "
+                              f"shape mismatches {shapes[:5]})")
+    model.load_state_dict(ckpt.state_dict)
+
+
+def load_optimizer_state(ckpt_dir: str | Path, optimizer: torch.optim.Optimizer) -> None:
+    """Restore Adam's state saved by save_checkpoint(optimizer=...)."""
+    path = Path(ckpt_dir) / OPTIM_FILE
+    if not path.is_file():
+        raise CheckpointError(f"{ckpt_dir}: no {OPTIM_FILE}; this checkpoint holds weights only and cannot resume training")
+    with safe_open(str(path), framework="pt") as f:
+        groups = json.loads(f.metadata()["param_groups"])
+        state: dict[int, dict] = {}
+        for key in f.keys():
+            _, idx, name = key.split("/", 2)
+            state.setdefault(int(idx), {})[name] = f.get_tensor(key)
+    current = optimizer.state_dict()["param_groups"]
+    if [len(g["params"]) for g in groups] != [len(g["params"]) for g in current]:
+        raise CheckpointError(f"{path}: optimizer parameter groups {[len(g['params']) for g in groups]} do not match "
+                              f"the model's {[len(g['params']) for g in current]}")
+    optimizer.load_state_dict({"state": state, "param_groups": groups})

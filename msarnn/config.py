@@ -1,0 +1,376 @@
+"""Typed training configuration: dataclasses, two named recipes, TOML loading with validation.
+
+    cfg = resolve_config(recipe="cpu", config_file="configs/train_cpu.toml",
+                         overrides={"model.variant": "sa", "optim.steps": 200})
+    save_config_toml(cfg, run_dir / "config.toml")     # the resolved config, loadable again
+
+A config file is TOML with an optional top-level `recipe = "paper" | "cpu"` and the sections
+`[model]`, `[data]`, `[optim]`, `[run]`; every key it sets overrides the recipe's value. Unknown
+sections or keys, and values of the wrong type, are errors (`ConfigError`) that name the file, the
+key and the allowed keys. Resolution order: recipe (CLI `--recipe`, else the file's `recipe`,
+else `default_recipe`; the CLI passes "paper" when CUDA is available, else "cpu") → file → CLI
+overrides.
+
+Recipes (see docs/model.md for the measurements behind the `cpu` one):
+    paper  the paper's Table I settings: Adam, lr 1e-4, weight decay 1e-5, batch 4, 50K steps,
+           128×256 input, full BPTT over whole sequences. Meant for a GPU.
+    cpu    designed for a 2-core CPU and ~30-60 min on 54 demonstrations: 32×64 input,
+           bf16 autocast for the convolutions, a larger learning rate, per-sequence colour jitter.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import typing
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+VARIANTS = ("msa", "sa", "mono")
+RECIPES = ("paper", "cpu")
+DEVICES = ("cpu", "cuda")
+LR_SCHEDULES = ("constant", "cosine")
+
+
+class ConfigError(ValueError):
+    """An invalid configuration; the message names the file (when any), the key and what is allowed."""
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture. Everything here is recorded in every checkpoint and must match on load."""
+
+    variant: str = "msa"                       # msa | sa | mono (see msarnn.model)
+    image_height: int = 128                    # H: model input rows (episodes are resized to it)
+    image_width: int = 256                     # W: model input columns
+    num_points: int = 6                        # N attention points per image
+    channels: tuple[int, ...] = (16, 32, 32)   # output channels of the three 3×3 CNN stages
+    strides: tuple[int, ...] = (1, 1, 1)       # their strides; Queries are upsampled to H×W (msarnn.attention)
+    padding: str = "replicate"                 # padding mode of the 3×3 convolutions: replicate | zeros
+    temperature: float = 0.001                 # T of the spatial softmax
+    attention_gain_init: float = 0.01          # initial γ of the attention map's final BatchNorm (msarnn.attention)
+    point_hidden: int = 64                     # hidden/cell size of each low-level point LSTM
+    motor_hidden: int = 64                     # hidden/cell size of the low-level motor LSTM
+    motor_dim: int = 13                        # D
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Episodes → training sequences."""
+
+    val_fraction: float = 0.1      # share of episodes held out for validation (at least 1 when > 0)
+    window: int = 0                # 0: whole sequences (full BPTT); > 0: random windows of this length
+    brightness: float = 0.0        # per-sequence brightness factor drawn from [1-b, 1+b]
+    contrast: float = 0.0          # per-sequence contrast factor drawn from [1-c, 1+c]
+    color: float = 0.0             # per-sequence, per-RGB-channel gain drawn from [1-g, 1+g]
+    shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
+    motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    lr: float = 1e-4
+    weight_decay: float = 1e-5     # Adam's L2 term (torch.optim.Adam weight_decay), as in the paper
+    batch_size: int = 4            # B sequences per step
+    steps: int = 50_000
+    lr_schedule: str = "constant"  # constant | cosine (cosine decays to lr_min_ratio·lr at the end)
+    lr_min_ratio: float = 0.1
+    warmup_steps: int = 0          # linear learning-rate warm-up
+    grad_clip: float = 0.0         # max global gradient norm; 0 disables clipping
+    alpha_start: float = 1e-4      # weight of L_p at step 0 ...
+    alpha_end: float = 0.1         # ... rising geometrically to this ...
+    alpha_ramp_fraction: float = 0.5  # ... at this fraction of `steps`, then held
+    smooth_weight: float = 0.1     # weight of the smoothing term inside L_j (paper: 0.1)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    seed: int = 0
+    device: str = "cpu"            # cpu | cuda
+    threads: int = 0               # torch intra-op threads; 0 keeps torch's default
+    bf16: bool = False             # bf16 autocast for the CNN stages (the attention head stays fp32)
+    compile: bool = False          # torch.compile the image encoder used in training steps
+    checkpoint_every: int = 1000   # K: steps between checkpoints (a final one is always written)
+    val_every: int = 500           # steps between validation passes
+    log_every: int = 10            # steps between progress lines / CSV rows
+    keep_checkpoints: int = 2      # most recent step checkpoints kept on disk
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    recipe: str = "paper"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+def paper_recipe() -> TrainConfig:
+    """Table I of the paper. lr/wd/batch/steps/optimizer are the paper's; the rest are our defaults."""
+    return TrainConfig(
+        recipe="paper",
+        model=ModelConfig(image_height=128, image_width=256),
+        data=DataConfig(val_fraction=0.1, window=0),
+        optim=OptimConfig(lr=1e-4, weight_decay=1e-5, batch_size=4, steps=50_000),
+        run=RunConfig(device="cuda", checkpoint_every=2000, val_every=1000, log_every=50),
+    )
+
+
+def cpu_recipe() -> TrainConfig:
+    """Designed for this 2-core CPU by measurement (docs/model.md, "The cpu recipe").
+
+    * 32×64 input and stage strides (1, 2, 2): full-resolution feature maps are what a training step
+      spends its time on (BatchNorm and elementwise passes, not FLOPs); the Key stays at 32×64.
+    * 50-step windows instead of whole 150-step episodes: 3× cheaper steps, and at an equal number of
+      frames processed the validation error on whole episodes fell ~2× faster than with full BPTT.
+    * lr 3e-3 (cosine to 5 %, 50 warm-up steps, gradient clipping at 1): ~5× lower validation error
+      than 1e-3 after the same 240 steps.
+    * Gaussian noise (std 0.1, normalized units) on the motor inputs, targets clean: the model learns
+      to steer a perturbed state back to the demonstration; also 2× lower validation error.
+    * Per-sequence colour jitter, identical over time and across the eyes; no image shift (it moves
+      the points that encode where the object is).
+    * bf16 autocast for the CNN stages; one thread (two threads were 4× *slower* per step whenever
+      another process shared the machine; torch's small LSTM ops suffer most).
+    """
+    return TrainConfig(
+        recipe="cpu",
+        model=ModelConfig(image_height=32, image_width=64, strides=(1, 2, 2)),
+        data=DataConfig(val_fraction=0.1, window=50, brightness=0.2, contrast=0.2, color=0.1, shift_px=0,
+                        motor_noise=0.1),
+        optim=OptimConfig(lr=3e-3, weight_decay=1e-5, batch_size=4, steps=2400, lr_schedule="cosine",
+                          lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
+        run=RunConfig(device="cpu", threads=1, bf16=True, compile=False, checkpoint_every=200,
+                      val_every=200, log_every=20),
+    )
+
+
+RECIPE_BUILDERS = {"paper": paper_recipe, "cpu": cpu_recipe}
+
+
+def recipe(name: str) -> TrainConfig:
+    if name not in RECIPE_BUILDERS:
+        raise ConfigError(f"unknown recipe {name!r}; allowed: {list(RECIPE_BUILDERS)}")
+    return RECIPE_BUILDERS[name]()
+
+
+# ----------------------------------------------------------------------------------------------
+# dict <-> dataclass with validation
+
+def _section_types(cls) -> dict[str, object]:
+    return typing.get_type_hints(cls)
+
+
+def _coerce(value, typ, where: str):
+    """Check/convert one TOML value to the field type; raise ConfigError naming `where`."""
+    origin = typing.get_origin(typ)
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list of integers, got {value!r}")
+        item = typing.get_args(typ)[0]
+        return tuple(_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value))
+    raise ConfigError(f"{where}: unsupported field type {typ}")  # pragma: no cover
+
+
+def _update_section(section, values: dict, where: str):
+    if not isinstance(values, dict):
+        raise ConfigError(f"{where}: expected a table of keys, got {values!r}")
+    types = _section_types(type(section))
+    allowed = [f.name for f in fields(section)]
+    changes = {}
+    for key, value in values.items():
+        if key not in types:
+            raise ConfigError(f"{where}: unknown key {key!r}; allowed keys: {allowed}")
+        changes[key] = _coerce(value, types[key], f"{where}.{key}")
+    return replace(section, **changes)
+
+
+SECTIONS = ("model", "data", "optim", "run")
+
+
+def apply_dict(cfg: TrainConfig, values: dict, source: str = "<dict>") -> TrainConfig:
+    """Overlay a nested dict ({"model": {...}, ...}, optional "recipe") onto `cfg`; validate types."""
+    allowed = ["recipe", *SECTIONS]
+    for key in values:
+        if key not in allowed:
+            raise ConfigError(f"{source}: unknown key {key!r}; allowed top-level keys: {allowed}")
+    changes = {}
+    for name in SECTIONS:
+        if name in values:
+            changes[name] = _update_section(getattr(cfg, name), values[name], f"{source}: [{name}]")
+    if "recipe" in values:
+        changes["recipe"] = _coerce(values["recipe"], str, f"{source}: recipe")
+    return replace(cfg, **changes)
+
+
+def apply_overrides(cfg: TrainConfig, overrides: dict[str, object], source: str = "command line") -> TrainConfig:
+    """Dotted-key overrides, e.g. {"model.variant": "sa", "optim.steps": 100}; None values are skipped."""
+    nested: dict[str, dict] = {}
+    for dotted, value in overrides.items():
+        if value is None:
+            continue
+        section, _, key = dotted.partition(".")
+        nested.setdefault(section, {})[key] = value
+    return apply_dict(cfg, nested, source)
+
+
+def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
+    """Range checks across fields; returns cfg unchanged or raises ConfigError."""
+    m, d, o, r = cfg.model, cfg.data, cfg.optim, cfg.run
+
+    def need(cond: bool, msg: str):
+        if not cond:
+            raise ConfigError(f"{source}: {msg}")
+
+    need(cfg.recipe in RECIPES, f"recipe {cfg.recipe!r} not in {list(RECIPES)}")
+    need(m.variant in VARIANTS, f"[model] variant {m.variant!r} not in {list(VARIANTS)}")
+    need(m.image_height >= 4 and m.image_width >= 4, f"[model] image size {m.image_height}×{m.image_width} must be at least 4×4")
+    need(m.num_points >= 1, f"[model] num_points must be ≥ 1, got {m.num_points}")
+    need(len(m.channels) == 3 and all(c >= 1 for c in m.channels),
+         f"[model] channels must be three positive integers (one per CNN stage), got {list(m.channels)}")
+    need(len(m.strides) == 3 and all(1 <= v <= 4 for v in m.strides),
+         f"[model] strides must be three integers in 1..4, got {list(m.strides)}")
+    need(m.padding in ("replicate", "zeros"), f"[model] padding {m.padding!r} not in ['replicate', 'zeros']")
+    need(m.temperature > 0, f"[model] temperature must be > 0, got {m.temperature}")
+    need(m.attention_gain_init > 0, f"[model] attention_gain_init must be > 0, got {m.attention_gain_init}")
+    need(m.point_hidden >= 1 and m.motor_hidden >= 1, "[model] point_hidden and motor_hidden must be ≥ 1")
+    need(m.motor_dim >= 1, f"[model] motor_dim must be ≥ 1, got {m.motor_dim}")
+    need(0.0 <= d.val_fraction < 1.0, f"[data] val_fraction must be in [0, 1), got {d.val_fraction}")
+    need(d.window == 0 or d.window >= 3, f"[data] window must be 0 (whole sequences) or ≥ 3, got {d.window}")
+    for k in ("brightness", "contrast", "color"):
+        need(0.0 <= getattr(d, k) < 1.0, f"[data] {k} must be in [0, 1), got {getattr(d, k)}")
+    need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
+    need(d.motor_noise >= 0, f"[data] motor_noise must be ≥ 0, got {d.motor_noise}")
+    need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
+    need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
+    need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")
+    need(0 <= o.lr_min_ratio <= 1, f"[optim] lr_min_ratio must be in [0, 1], got {o.lr_min_ratio}")
+    need(o.warmup_steps >= 0 and o.grad_clip >= 0, "[optim] warmup_steps and grad_clip must be ≥ 0")
+    need(0 < o.alpha_start and 0 < o.alpha_end, "[optim] alpha_start and alpha_end must be > 0")
+    need(0 <= o.alpha_ramp_fraction <= 1, f"[optim] alpha_ramp_fraction must be in [0, 1], got {o.alpha_ramp_fraction}")
+    need(o.smooth_weight >= 0, "[optim] smooth_weight must be ≥ 0")
+    need(r.device in DEVICES, f"[run] device {r.device!r} not in {list(DEVICES)}")
+    need(r.threads >= 0, "[run] threads must be ≥ 0")
+    for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):
+        need(getattr(r, k) >= 1, f"[run] {k} must be ≥ 1, got {getattr(r, k)}")
+    return cfg
+
+
+def load_toml(path: str | Path) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        raise ConfigError("reading TOML configs needs Python ≥ 3.11 (tomllib)") from None
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+
+
+def resolve_config(recipe_name: str | None = None, config_file: str | Path | None = None,
+                   overrides: dict[str, object] | None = None, default_recipe: str = "paper") -> TrainConfig:
+    """recipe → file → overrides, validated. See the module docstring for the order."""
+    file_values = load_toml(config_file) if config_file is not None else {}
+    name = recipe_name or file_values.get("recipe") or default_recipe
+    if not isinstance(name, str) or name not in RECIPE_BUILDERS:
+        raise ConfigError(f"{config_file or 'command line'}: unknown recipe {name!r}; allowed: {list(RECIPE_BUILDERS)}")
+    cfg = recipe(name)
+    if file_values:
+        cfg = apply_dict(cfg, {k: v for k, v in file_values.items() if k != "recipe"} | {"recipe": name},
+                         str(config_file))
+    if overrides:
+        cfg = apply_overrides(cfg, overrides)
+    return validate(cfg, str(config_file) if config_file else "config")
+
+
+# ----------------------------------------------------------------------------------------------
+# serialization
+
+def config_to_dict(cfg) -> dict:
+    """Nested plain dict (tuples become lists) of a TrainConfig or any section."""
+    d = dataclasses.asdict(cfg)
+
+    def fix(x):
+        if isinstance(x, dict):
+            return {k: fix(v) for k, v in x.items()}
+        if isinstance(x, tuple):
+            return [fix(v) for v in x]
+        return x
+
+    return fix(d)
+
+
+def train_config_from_dict(d: dict, source: str = "<dict>") -> TrainConfig:
+    return validate(apply_dict(TrainConfig(), d, source), source)
+
+
+def model_config_from_dict(d: dict, source: str = "<dict>") -> ModelConfig:
+    return _update_section(ModelConfig(), d, f"{source}: [model]")
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isfinite(v):
+            return repr(v)
+        raise ConfigError(f"cannot write non-finite float {v} to TOML")
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a valid TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ConfigError(f"cannot write {type(v).__name__} to TOML")
+
+
+def config_to_toml(cfg: TrainConfig) -> str:
+    d = config_to_dict(cfg)
+    lines = [f"recipe = {_toml_value(d['recipe'])}"]
+    for name in SECTIONS:
+        lines.append("")
+        lines.append(f"[{name}]")
+        for k, v in d[name].items():
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_config_toml(cfg: TrainConfig, path: str | Path) -> None:
+    atomic_write_text(path, config_to_toml(cfg))

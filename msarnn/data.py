@@ -1,0 +1,265 @@
+"""Episodes on disk → cached tensors → training batches (normalization, windows, augmentation, split).
+
+    data = load_episodes("data/take_kettle", height=32, width=64)      # resized once, uint8 in memory
+    train_idx, val_idx = split_indices(len(data), val_fraction=0.1, seed=0)
+    norm = MotorNormalizer.fit([data.motor[i] for i in train_idx])
+    sampler = SequenceSampler(data, train_idx, norm, batch_size=4, window=0, aug=cfg.data, seed=0)
+    batch = sampler.batch(step)          # the same batch for the same (seed, step), always
+
+Image preprocessing, shared by training and the online policy (msarnn.policy):
+    `resize_images` — cv2.resize with INTER_AREA (pixel-area averaging, the right filter for
+    downscaling: no aliasing) from the episode/camera size (128×256) to the model's H×W; identity
+    when the size already matches. Images stay uint8 (T, 2, 3, H, W) in memory: 54 episodes × 150
+    steps × 2 eyes are ~100 MB at 32×64, ~400 MB at 64×128, ~1.6 GB at 128×256.
+    `to_model_images` — uint8 (..., H, W, 3) → float (..., 3, H, W) in [0, 1].
+
+Motor normalization: per-dimension z-score with the mean and standard deviation of the training
+episodes (std floored at STD_FLOOR = 1e-3 rad or m, so a DoF that never moves is not amplified);
+the statistics travel inside every checkpoint.
+
+Batches (`Batch`): left, right (B, T, 3, H, W) float [0, 1]; motor (B, T, D) normalized, the
+clean R_t (the loss targets); motor_in (B, T, D) the model's motor input — R_t plus Gaussian noise
+of std `motor_noise` in training (the SARNN lineage's input noise: the model learns to map a
+perturbed state back to the demonstrated next state, which is what keeps closed loop from
+drifting), otherwise the same tensor as motor; mask (B, T) bool — sequences shorter than the batch's longest are padded by repeating their last step
+and masked out of the loss. With `window > 0` each sequence is a random window of that many
+steps (its LSTM state starts from zeros at the window start); with 0 the whole episode (full BPTT).
+
+Order and randomness are a pure function of (seed, step): episodes are visited in a fresh
+permutation every epoch, windows and augmentation draws come from
+np.random.default_rng((seed, step)). A resumed run therefore sees exactly the batches an
+uninterrupted one would.
+
+Augmentation (training only), drawn once per sequence and applied identically to every time step
+and to both eyes: brightness, contrast, per-channel colour gain, and an integer image shift with
+edge replication. Identical over time because L_p compares P̂_{t+1} (predicted from the images at
+t) with the points extracted at t+1: a change of photometry or shift between t and t+1 would be
+an unpredictable jump of the target. Identical across eyes because the stereo disparity between
+the left and right points is what carries depth.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator, Sequence
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from msarnn.config import DataConfig
+from sim.dataset import DatasetError, list_episodes, load_episode
+
+STD_FLOOR = 1e-3
+
+
+def resize_images(images: np.ndarray, height: int, width: int) -> np.ndarray:
+    """(..., H0, W0, 3) uint8 → (..., height, width, 3) uint8 with cv2 INTER_AREA (copy if same size)."""
+    images = np.asarray(images)
+    if images.dtype != np.uint8 or images.ndim < 3 or images.shape[-1] != 3:
+        raise ValueError(f"images must be (..., H, W, 3) uint8, got {images.shape} {images.dtype}")
+    if images.shape[-3:-1] == (height, width):
+        return images.copy()
+    flat = images.reshape(-1, *images.shape[-3:])
+    out = np.empty((flat.shape[0], height, width, 3), dtype=np.uint8)
+    for i, img in enumerate(flat):
+        out[i] = cv2.resize(img, (width, height), interpolation=cv2.INTER_AREA)
+    return out.reshape(*images.shape[:-3], height, width, 3)
+
+
+def to_model_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """uint8 (..., H, W, 3) → float32 (..., 3, H, W) in [0, 1]."""
+    t = torch.as_tensor(images)
+    return t.movedim(-1, -3).float().div_(255.0)
+
+
+@dataclass
+class MotorNormalizer:
+    """z-score per DoF: x_n = (x − mean) / std. mean, std: (D,) float32."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @classmethod
+    def fit(cls, motors: Sequence[np.ndarray]) -> "MotorNormalizer":
+        if not motors:
+            raise ValueError("cannot fit a motor normalizer on zero episodes")
+        allm = np.concatenate([np.asarray(m, dtype=np.float64) for m in motors], axis=0)
+        return cls(mean=allm.mean(0).astype(np.float32),
+                   std=np.maximum(allm.std(0), STD_FLOOR).astype(np.float32))
+
+    def normalize(self, x):
+        if isinstance(x, torch.Tensor):
+            return (x - torch.as_tensor(self.mean, device=x.device)) / torch.as_tensor(self.std, device=x.device)
+        return ((np.asarray(x, dtype=np.float64) - self.mean) / self.std).astype(np.float32)
+
+    def denormalize(self, x):
+        if isinstance(x, torch.Tensor):
+            return x * torch.as_tensor(self.std, device=x.device) + torch.as_tensor(self.mean, device=x.device)
+        return np.asarray(x, dtype=np.float64) * self.std + self.mean
+
+    def to_dict(self) -> dict:
+        return {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "MotorNormalizer":
+        mean = np.asarray(d["mean"], dtype=np.float32)
+        std = np.asarray(d["std"], dtype=np.float32)
+        if mean.shape != std.shape or mean.ndim != 1 or np.any(std <= 0):
+            raise ValueError(f"bad motor normalization stats: mean {mean.shape}, std {std.shape} (must be (D,), std > 0)")
+        return cls(mean=mean, std=std)
+
+
+@dataclass
+class EpisodeData:
+    """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32."""
+
+    images: list[torch.Tensor]
+    motor: list[np.ndarray]
+    names: list[str]
+    height: int
+    width: int
+
+    def __len__(self) -> int:
+        return len(self.motor)
+
+
+def episode_to_tensors(left: np.ndarray, right: np.ndarray, height: int, width: int) -> torch.Tensor:
+    """(T, H0, W0, 3) uint8 ×2 → (T, 2, 3, height, width) uint8 torch."""
+    both = np.stack([resize_images(left, height, width), resize_images(right, height, width)], axis=1)
+    return torch.from_numpy(np.ascontiguousarray(both.transpose(0, 1, 4, 2, 3)))
+
+
+def load_episodes(data_dir: str | Path, height: int, width: int,
+                  log: Callable[[str], None] | None = None, min_length: int = 3) -> EpisodeData:
+    """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA)."""
+    files = list_episodes(data_dir)
+    images, motor, names = [], [], []
+    for k, path in enumerate(files):
+        ep = load_episode(path)
+        if ep.length < min_length:
+            raise DatasetError(f"{path}: {ep.length} steps; training needs at least {min_length}")
+        images.append(episode_to_tensors(ep.left, ep.right, height, width))
+        motor.append(ep.motor.astype(np.float32))
+        names.append(path.name)
+        if log is not None and (k + 1 == len(files) or (k + 1) % 10 == 0):
+            log(f"loaded {k + 1}/{len(files)} episodes from {data_dir} (resized to {height}×{width})")
+    return EpisodeData(images=images, motor=motor, names=names, height=height, width=width)
+
+
+def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
+    """Seeded episode split. At least one validation episode when val_fraction > 0 and n ≥ 2."""
+    if n < 1:
+        raise ValueError("no episodes to split")
+    n_val = 0
+    if val_fraction > 0 and n >= 2:
+        n_val = min(n - 1, max(1, int(round(val_fraction * n))))
+    perm = np.random.default_rng([seed, 7]).permutation(n)
+    return sorted(int(i) for i in perm[n_val:]), sorted(int(i) for i in perm[:n_val])
+
+
+@dataclass
+class Batch:
+    left: torch.Tensor    # (B, T, 3, H, W) float [0, 1]
+    right: torch.Tensor   # (B, T, 3, H, W)
+    motor: torch.Tensor   # (B, T, D) normalized, clean: the targets
+    mask: torch.Tensor    # (B, T) bool
+    motor_in: torch.Tensor | None = None  # (B, T, D) model input; None means `motor`
+
+    def __post_init__(self):
+        if self.motor_in is None:
+            self.motor_in = self.motor
+
+    def to(self, device) -> "Batch":
+        return Batch(self.left.to(device), self.right.to(device), self.motor.to(device), self.mask.to(device),
+                     self.motor_in.to(device))
+
+
+def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig) -> torch.Tensor:
+    """frames (T, 2, 3, H, W) float [0, 1]; one draw for the whole sequence, both eyes."""
+    t, e, c, h, w = frames.shape
+    if aug.shift_px > 0:
+        s = aug.shift_px
+        dy, dx = (int(v) for v in rng.integers(-s, s + 1, size=2))
+        padded = F.pad(frames.reshape(t * e, c, h, w), (s, s, s, s), mode="replicate")
+        frames = padded[:, :, s - dy: s - dy + h, s - dx: s - dx + w].reshape(t, e, c, h, w)
+    if aug.brightness > 0 or aug.contrast > 0 or aug.color > 0:
+        b = rng.uniform(1 - aug.brightness, 1 + aug.brightness)
+        k = rng.uniform(1 - aug.contrast, 1 + aug.contrast)
+        g = rng.uniform(1 - aug.color, 1 + aug.color, size=3)
+        gain = torch.as_tensor(b * g, dtype=frames.dtype).reshape(1, 1, 3, 1, 1)
+        frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
+    return frames
+
+
+def collate(items: list[tuple[torch.Tensor, np.ndarray]]) -> Batch:
+    """items: (frames (T_i, 2, 3, H, W) float, motor (T_i, D) normalized) → padded Batch."""
+    t_max = max(f.shape[0] for f, _ in items)
+    frames, motors, masks = [], [], []
+    for f, m in items:
+        ti = f.shape[0]
+        m = torch.as_tensor(m, dtype=torch.float32)
+        if ti < t_max:  # repeat the last step; masked out of the loss
+            f = torch.cat([f, f[-1:].expand(t_max - ti, *f.shape[1:])], 0)
+            m = torch.cat([m, m[-1:].expand(t_max - ti, m.shape[1])], 0)
+        frames.append(f)
+        motors.append(m)
+        masks.append(torch.arange(t_max) < ti)
+    fr = torch.stack(frames)  # (B, T, 2, 3, H, W)
+    return Batch(left=fr[:, :, 0], right=fr[:, :, 1], motor=torch.stack(motors), mask=torch.stack(masks))
+
+
+class SequenceSampler:
+    """Deterministic batches: `batch(step)` depends only on (seed, step) and the data."""
+
+    def __init__(self, data: EpisodeData, indices: Sequence[int], normalizer: MotorNormalizer,
+                 batch_size: int, window: int = 0, aug: DataConfig | None = None, seed: int = 0):
+        if not indices:
+            raise ValueError("the sampler needs at least one training episode")
+        self.data = data
+        self.indices = list(indices)
+        self.batch_size = batch_size
+        self.window = window
+        self.aug = aug if aug is not None else DataConfig()
+        self.seed = seed
+        self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
+        self._perm_cache: dict[int, np.ndarray] = {}
+
+    def _episode(self, k: int) -> int:
+        """Episode of the k-th sample overall: one fresh permutation of the training set per epoch."""
+        n = len(self.indices)
+        epoch, pos = divmod(k, n)
+        if epoch not in self._perm_cache:
+            self._perm_cache = {epoch: np.random.default_rng([self.seed, 11, epoch]).permutation(n)}
+        return self.indices[int(self._perm_cache[epoch][pos])]
+
+    def batch(self, step: int) -> Batch:
+        rng = np.random.default_rng([self.seed, 13, step])
+        items = []
+        for i in range(self.batch_size):
+            e = self._episode(step * self.batch_size + i)
+            imgs, mot = self.data.images[e], self.motor[e]
+            t = imgs.shape[0]
+            start, length = 0, t
+            if self.window and t > self.window:
+                start, length = int(rng.integers(0, t - self.window + 1)), self.window
+            frames = imgs[start:start + length].float().div_(255.0)
+            frames = _augment(frames, rng, self.aug)
+            items.append((frames, mot[start:start + length]))
+        batch = collate(items)
+        if self.aug.motor_noise > 0:
+            noise = rng.standard_normal(size=tuple(batch.motor.shape)).astype(np.float32) * self.aug.motor_noise
+            batch.motor_in = batch.motor + torch.from_numpy(noise)
+        return batch
+
+    def epochs(self, steps: int) -> float:
+        return steps * self.batch_size / len(self.indices)
+
+
+def full_sequences(data: EpisodeData, indices: Sequence[int], normalizer: MotorNormalizer,
+                   batch_size: int) -> Iterator[Batch]:
+    """Un-augmented whole episodes in fixed order, for validation (built lazily, batch by batch)."""
+    for s in range(0, len(indices), batch_size):
+        chunk = indices[s:s + batch_size]
+        yield collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e])) for e in chunk])

@@ -1,0 +1,350 @@
+"""`msarnn train`: fit MSARNN (or an ablation) to demonstration episodes.
+
+    msarnn train --data data/take_kettle --out runs/kettle_msa --recipe cpu
+    msarnn train --data data/take_kettle --out runs/kettle_sa --recipe cpu --variant sa --seed 1
+    msarnn train --data data/take_kettle --out runs/kettle_msa            # again: resumes where it stopped
+
+The run folder receives:
+    config.toml              the resolved configuration (loadable with --config)
+    losses.csv, losses.png   train rows every log_every steps, val rows every val_every steps
+    checkpoints/step_XXXXXXXX/   every checkpoint_every steps and at the end (msarnn.checkpoint)
+
+Resuming: when the run folder already holds a checkpoint, training continues from the newest one
+(`--resume` insists on one existing). Batches are a pure function of (seed, step) (msarnn.data) and
+the optimizer state is restored, so a killed and resumed run repeats the uninterrupted run's
+steps (bit-identical on the CPU without torch.compile). Options that would change the run
+(variant, seed, image size, ...) must match the saved config; steps, device, threads and the
+logging/checkpoint cadence may change.
+
+The loop, top to bottom (`train`): resolve the run folder and config → load and resize the
+episodes once → split train/val, fit the motor normalizer on train → build model and Adam →
+restore the newest checkpoint → for each step: lr and α for the step, batch (whole episodes or
+windows), forward with full BPTT over them, L = L_j + α·L_p, backward, clip, Adam step, log,
+validate (whole validation episodes), checkpoint.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+from msarnn import checkpoint as ckpt_io
+from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, atomic_write_text, config_to_dict,
+                           resolve_config, save_config_toml, train_config_from_dict, validate)
+from msarnn.data import MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices
+from msarnn.loss import alpha_at, msarnn_loss
+from msarnn.model import MSARNN
+
+# Fields that may differ between the run that wrote a checkpoint and the one resuming it.
+RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
+                     "run.checkpoint_every", "run.keep_checkpoints", "run.compile"}
+CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "alpha", "lr", "sec_per_step", "elapsed_s"]
+
+StepCallback = Callable[[int, dict], None]
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    checkpoint: Path           # the final checkpoint folder
+    steps: int                 # steps completed in total
+    resumed_from: int          # step the run started from (0 for a fresh run)
+    train_metrics: dict        # last logged training metrics
+    val_metrics: dict          # last validation metrics (empty without a validation split)
+
+
+def lr_at(step: int, cfg: TrainConfig) -> float:
+    """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr."""
+    o = cfg.optim
+    if o.warmup_steps and step < o.warmup_steps:
+        return o.lr * (step + 1) / o.warmup_steps
+    if o.lr_schedule == "constant":
+        return o.lr
+    span = max(1, o.steps - o.warmup_steps)
+    frac = min(1.0, (step - o.warmup_steps) / span)
+    return o.lr * (o.lr_min_ratio + (1 - o.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+
+
+def build_model(cfg: TrainConfig) -> MSARNN:
+    """Seeded initialization without touching the caller's global RNG state."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.run.seed)
+        return MSARNN(cfg.model)
+
+
+@torch.no_grad()
+def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device) -> dict:
+    """Mean loss terms over whole validation sequences (eval mode: BatchNorm running stats)."""
+    was_training = model.training
+    model.eval()
+    sums: dict[str, float] = {}
+    weight = 0.0
+    for batch in batches:
+        batch = batch.to(device)
+        out, _ = model(batch.left, batch.right, batch.motor)
+        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight)
+        w = float(batch.mask[:, 1:].sum())
+        for k in ("total", "joint", "motor", "smooth", "points"):
+            sums[k] = sums.get(k, 0.0) + w * float(getattr(terms, k))
+        weight += w
+    model.train(was_training)
+    return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
+
+
+class Progress:
+    """A one-line text progress bar printed every few steps (no terminal control codes)."""
+
+    def __init__(self, total: int, log: Callable[[str], None], width: int = 20):
+        self.total, self.log, self.width = total, log, width
+
+    def show(self, step: int, sec_per_step: float, text: str) -> None:
+        frac = step / self.total
+        filled = int(round(frac * self.width))
+        eta = max(0.0, (self.total - step) * sec_per_step)
+        eta_s = f"{int(eta // 3600)}h{int(eta % 3600 // 60):02d}m" if eta >= 3600 else f"{int(eta // 60)}m{int(eta % 60):02d}s"
+        self.log(f"step {step:>6}/{self.total} [{'#' * filled}{'.' * (self.width - filled)}] {100 * frac:5.1f}% "
+                 f"{sec_per_step:6.2f} s/step ETA {eta_s} | {text}")
+
+
+class LossLog:
+    """losses.csv (append, flushed per row) + losses.png. On resume rows after the checkpoint are dropped."""
+
+    def __init__(self, run_dir: Path, start_step: int):
+        self.csv_path, self.png_path = run_dir / "losses.csv", run_dir / "losses.png"
+        rows = []
+        if self.csv_path.exists():
+            with open(self.csv_path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if r.get("step", "").isdigit() and int(r["step"]) <= start_step]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
+        w.writeheader()
+        w.writerows({k: r.get(k, "") for k in CSV_FIELDS} for r in rows)
+        atomic_write_text(self.csv_path, buf.getvalue())
+
+    def add(self, row: dict) -> None:
+        with open(self.csv_path, "a", newline="") as f:
+            csv.DictWriter(f, fieldnames=CSV_FIELDS).writerow({k: row.get(k, "") for k in CSV_FIELDS})
+
+    def plot(self) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        with open(self.csv_path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+        for ax, key, title in zip(axes, ("loss", "motor", "points"), ("L = L_j + α·L_p", "MSE(R̂, R) (normalized)", "L_p")):
+            for split, style in (("train", "-"), ("val", "o-")):
+                pts = [(int(r["step"]), float(r[key])) for r in rows if r["split"] == split and r[key] not in ("", "nan")]
+                if pts:
+                    ax.plot(*zip(*pts), style, ms=3, label=split)
+            ax.set_title(title)
+            ax.set_xlabel("step")
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3)
+            ax.legend()
+        fig.tight_layout()
+        tmp = self.png_path.with_name(self.png_path.name + ".tmp.png")
+        fig.savefig(tmp, dpi=90)
+        plt.close(fig)
+        tmp.replace(self.png_path)
+
+
+def _config_diff(a: TrainConfig, b: TrainConfig) -> list[str]:
+    da, db = config_to_dict(a), config_to_dict(b)
+    out = []
+    for sec in ("model", "data", "optim", "run"):
+        for k in da[sec]:
+            if da[sec][k] != db[sec][k] and f"{sec}.{k}" not in RESUMABLE_CHANGES:
+                out.append(f"{sec}.{k}: checkpoint {da[sec][k]!r}, now {db[sec][k]!r}")
+    return out
+
+
+def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
+          on_step: StepCallback | None = None, log: Callable[[str], None] = print) -> TrainResult:
+    """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never"."""
+    cfg = validate(cfg)
+    run_dir = Path(run_dir)
+    existing = ckpt_io.step_checkpoints(run_dir)
+    if resume == "require" and not existing:
+        raise ckpt_io.CheckpointError(f"{run_dir}: --resume given but the run folder holds no checkpoint")
+    if resume == "never" and existing:
+        raise ckpt_io.CheckpointError(f"{run_dir}: already holds checkpoints ({existing[-1].name}); choose another --out")
+    restored = ckpt_io.load_checkpoint(existing[-1]) if existing and resume != "never" else None
+    if restored is not None:
+        saved = train_config_from_dict(restored.meta["train_config"], str(restored.path))
+        diffs = _config_diff(saved, cfg)
+        if diffs:
+            raise ConfigError(f"{run_dir}: cannot resume with a different config ({'; '.join(diffs)}); "
+                              f"use another --out or the saved {run_dir / 'config.toml'}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config_toml(cfg, run_dir / "config.toml")
+
+    # Device and threads (process-wide; this is the application entry point).
+    device = torch.device(cfg.run.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("run.device is 'cuda' but torch sees no CUDA device; pass --device cpu")
+    if cfg.run.threads > 0:
+        torch.set_num_threads(cfg.run.threads)
+
+    # Data: resized once, cached as uint8; seeded split; normalizer from the training episodes.
+    t0 = time.perf_counter()
+    data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width, log=log)
+    train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
+    normalizer = restored.normalizer if restored is not None else MotorNormalizer.fit([data.motor[i] for i in train_idx])
+    sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
+    log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
+        f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
+
+    # Model and optimizer.
+    model = build_model(cfg).to(device)
+    model.set_bf16(cfg.run.bf16)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
+    start = 0
+    if restored is not None:
+        ckpt_io.load_weights(model, restored)
+        ckpt_io.load_optimizer_state(restored.path, optimizer)
+        start = restored.step
+        log(f"resuming from {restored.path} (step {start})")
+    if cfg.run.compile:
+        model.set_encoder_fn(torch.compile(model.encoder))
+        log("torch.compile: the first step compiles the encoder (tens of seconds)")
+    n_params = sum(p.numel() for p in model.parameters())
+    log(f"model {cfg.model.variant}: {n_params} parameters, input {cfg.model.image_height}×{cfg.model.image_width}, "
+        f"N={cfg.model.num_points}; recipe {cfg.recipe}; {cfg.optim.steps} steps of batch {cfg.optim.batch_size} "
+        f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
+
+    data_info = {"dir": str(data_dir), "train_episodes": [data.names[i] for i in train_idx],
+                 "val_episodes": [data.names[i] for i in val_idx]}
+    losses = LossLog(run_dir, start)
+    progress = Progress(cfg.optim.steps, log)
+    train_metrics: dict = {}
+    val_metrics: dict = {}
+    last_saved = start if restored is not None else -1
+    t_run, t_window, steps_in_window = time.perf_counter(), time.perf_counter(), 0
+    model.train()
+
+    for step in range(start, cfg.optim.steps):
+        # One optimizer step over B whole sequences (or windows).
+        lr, alpha = lr_at(step, cfg), alpha_at(step, cfg.optim)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        batch = sampler.batch(step).to(device)
+        out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
+        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight)
+        optimizer.zero_grad(set_to_none=True)
+        terms.total.backward()
+        if cfg.optim.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
+        optimizer.step()
+        done = step + 1
+        steps_in_window += 1
+        loss_value = float(terms.total.detach())
+        if not math.isfinite(loss_value):
+            raise FloatingPointError(f"step {done}: loss is {loss_value}; lower optim.lr or set optim.grad_clip")
+        train_metrics = {"loss": loss_value, "joint": terms.joint.item(), "motor": terms.motor.item(),
+                         "smooth": terms.smooth.item(), "points": terms.points.item(), "alpha": alpha, "lr": lr}
+
+        # Logging, validation, checkpoints.
+        if done % cfg.run.log_every == 0 or done == cfg.optim.steps:
+            sec = (time.perf_counter() - t_window) / steps_in_window
+            t_window, steps_in_window = time.perf_counter(), 0
+            losses.add({"step": done, "split": "train", **train_metrics, "sec_per_step": f"{sec:.4f}",
+                        "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
+            progress.show(done, sec, f"loss {loss_value:.4g} L_j {train_metrics['joint']:.4g} "
+                                     f"L_p {train_metrics['points']:.3g} α {alpha:.2g} lr {lr:.2g}")
+        if val_idx and (done % cfg.run.val_every == 0 or done == cfg.optim.steps):
+            val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
+                                   alpha, cfg.optim.smooth_weight, device)
+            losses.add({"step": done, "split": "val", **val_metrics, "alpha": alpha, "lr": lr,
+                        "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
+            log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")
+            losses.plot()
+        if done % cfg.run.checkpoint_every == 0 or done == cfg.optim.steps:
+            ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
+                                    optimizer=optimizer, metrics={"train": train_metrics, "val": val_metrics},
+                                    data=data_info)
+            ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints)
+            last_saved = done
+        if on_step is not None:
+            on_step(done, train_metrics)
+
+    if last_saved < cfg.optim.steps:  # resumed a finished run, or steps lowered below the checkpoint
+        final = ckpt_io.step_checkpoints(run_dir)[-1]
+    else:
+        final = ckpt_io.step_dir(run_dir, last_saved)
+    if val_idx or train_metrics:
+        losses.plot()
+    log(f"done: {final} ({time.perf_counter() - t_run:.0f} s this session)")
+    return TrainResult(run_dir=run_dir, checkpoint=final, steps=max(start, cfg.optim.steps), resumed_from=start,
+                       train_metrics=train_metrics, val_metrics=val_metrics)
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+
+EPILOG = """example:
+  msarnn train --data data/take_kettle --out runs/kettle_msa --recipe cpu
+  msarnn train --data data/take_kettle --out runs/kettle_sa --recipe cpu --variant sa
+  msarnn train --data data/take_kettle --out runs/kettle_msa        # resumes runs/kettle_msa
+
+recipes: paper (the paper's Table I: Adam lr 1e-4, wd 1e-5, batch 4, 50K steps, 128x256; for a GPU)
+         cpu   (32x64 input, strides 1,2,2, 50-step windows, lr 3e-3 cosine, motor-input noise,
+                colour jitter, bf16, 1 thread, 2400 steps; ~35-45 min on this 2-core CPU)
+The default recipe is paper when CUDA is available, else cpu. See docs/model.md.
+"""
+
+
+def add_cli(subparsers) -> argparse.ArgumentParser:
+    """Register `train` on an argparse subparsers object; the handler is set as `func`."""
+    p = subparsers.add_parser("train", help="train MSARNN on demonstration episodes",
+                              description="Train the stereo MSARNN policy (or an ablation) on episode_*.npz files.",
+                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, metavar="DIR", help="folder of episode_*.npz files")
+    p.add_argument("--out", required=True, metavar="RUN", help="run folder (created; resumed when it holds a checkpoint)")
+    p.add_argument("--config", metavar="FILE", help="TOML config overriding the recipe (see configs/)")
+    p.add_argument("--recipe", choices=list(RECIPES), help="named recipe (default: paper with CUDA, else cpu)")
+    p.add_argument("--variant", choices=["msa", "sa", "mono"], help="model variant (default: the recipe's, msa)")
+    p.add_argument("--device", choices=["cpu", "cuda"], help="default: the recipe's")
+    p.add_argument("--steps", type=int, help="total optimizer steps")
+    p.add_argument("--seed", type=int, help="seed for initialization, split, batch order and augmentation")
+    p.add_argument("--val-fraction", type=float, help="share of episodes held out for validation")
+    p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
+    p.add_argument("--resume", action="store_true", help="require an existing checkpoint in RUN to continue from")
+    p.set_defaults(func=cli_main)
+    return p
+
+
+def config_from_args(args) -> TrainConfig:
+    overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
+                 "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads}
+    existing = ckpt_io.step_checkpoints(args.out)
+    if existing and args.config is None and args.recipe is None:
+        # Resuming without a config: continue the saved one, applying only what was given explicitly.
+        saved = ckpt_io.load_checkpoint(existing[-1])
+        cfg = train_config_from_dict(saved.meta["train_config"], str(saved.path))
+        return validate(apply_overrides(cfg, overrides))
+    default = "paper" if torch.cuda.is_available() else "cpu"
+    cfg = resolve_config(args.recipe, args.config, overrides, default_recipe=default)
+    if args.device is None and cfg.run.device == "cuda" and not torch.cuda.is_available():
+        print("[msarnn train] no CUDA device: running the recipe on the CPU (expect it to be slow)", file=sys.stderr)
+        cfg = replace(cfg, run=replace(cfg.run, device="cpu"))
+    return cfg
+
+
+def cli_main(args) -> int:
+    cfg = config_from_args(args)
+    log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
+    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log)
+    if result.val_metrics:
+        log(f"final val: loss {result.val_metrics['loss']:.4g}, motor MSE {result.val_metrics['motor']:.4g}")
+    return 0

@@ -1,0 +1,63 @@
+import pytest
+
+from msarnn.config import (ConfigError, TrainConfig, config_to_dict, config_to_toml, cpu_recipe, load_toml,
+                           paper_recipe, resolve_config, save_config_toml, validate)
+
+
+def test_paper_recipe_is_table_one():
+    cfg = paper_recipe()
+    assert (cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.batch_size, cfg.optim.steps) == (1e-4, 1e-5, 4, 50_000)
+    assert (cfg.model.image_height, cfg.model.image_width, cfg.model.num_points) == (128, 256, 6)
+    assert cfg.model.temperature == 0.001 and cfg.data.window == 0
+    validate(cfg)
+    validate(cpu_recipe())
+
+
+def test_unknown_key_names_the_file_the_key_and_the_allowed_keys(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text('recipe = "cpu"\n[optim]\nlr = 1e-3\nlearning_rate = 0.1\n')
+    with pytest.raises(ConfigError) as e:
+        resolve_config(config_file=f)
+    msg = str(e.value)
+    assert str(f) in msg and "'learning_rate'" in msg and "allowed keys" in msg and "'lr'" in msg
+
+
+def test_unknown_section_and_wrong_type_are_errors(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[optimizer]\nlr = 1\n")
+    with pytest.raises(ConfigError, match="unknown key 'optimizer'.*allowed top-level keys"):
+        resolve_config(config_file=f)
+    f.write_text('[optim]\nsteps = "many"\n')
+    with pytest.raises(ConfigError, match=r"\[optim\]\.steps: expected an integer"):
+        resolve_config(config_file=f)
+    f.write_text('[model]\nvariant = "stereo"\n')
+    with pytest.raises(ConfigError, match="variant 'stereo' not in"):
+        resolve_config(config_file=f)
+
+
+def test_order_is_recipe_then_file_then_overrides(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('recipe = "cpu"\n[optim]\nsteps = 77\nlr = 0.002\n[model]\nchannels = [8, 8, 8]\n')
+    cfg = resolve_config(config_file=f, overrides={"optim.steps": 5, "model.variant": "sa"})
+    assert cfg.recipe == "cpu" and cfg.model.image_height == cpu_recipe().model.image_height
+    assert cfg.optim.lr == 0.002 and cfg.optim.steps == 5 and cfg.model.variant == "sa"
+    assert cfg.model.channels == (8, 8, 8)
+    assert resolve_config("paper", f).recipe == "paper"  # the CLI recipe wins over the file's
+
+
+def test_saved_toml_loads_back_to_the_same_config(tmp_path):
+    cfg = resolve_config("cpu", overrides={"model.variant": "mono", "run.seed": 9})
+    save_config_toml(cfg, tmp_path / "config.toml")
+    again = resolve_config(config_file=tmp_path / "config.toml")
+    assert again == cfg
+    assert load_toml(tmp_path / "config.toml")["model"]["variant"] == "mono"
+    assert "[optim]" in config_to_toml(TrainConfig())
+    assert config_to_dict(cfg)["model"]["channels"] == list(cfg.model.channels)
+
+
+def test_shipped_config_files_resolve():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "configs"
+    for name, recipe in (("train_paper.toml", paper_recipe()), ("train_cpu.toml", cpu_recipe())):
+        assert resolve_config(config_file=root / name) == recipe

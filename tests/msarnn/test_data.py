@@ -1,0 +1,132 @@
+import numpy as np
+import pytest
+import torch
+from conftest import write_synthetic_dataset
+
+from msarnn.config import DataConfig
+from msarnn.data import (MotorNormalizer, SequenceSampler, full_sequences, load_episodes, resize_images,
+                         split_indices, to_model_images)
+from sim.dataset import DatasetError
+
+
+def test_resize_is_area_averaging_and_identity_at_the_same_size():
+    img = np.zeros((8, 16, 3), np.uint8)
+    img[:, ::2] = 200  # alternating columns: area averaging gives the mean, not an aliased pick
+    small = resize_images(img[None], 4, 8)[0]
+    assert small.shape == (4, 8, 3) and np.all(small == 100)
+    same = resize_images(img, 8, 16)
+    assert np.array_equal(same, img) and same is not img
+    assert to_model_images(img).shape == (3, 8, 16) and to_model_images(img).max() <= 1
+
+
+def test_normalizer_round_trip_and_floor():
+    rng = np.random.default_rng(0)
+    motors = [rng.normal(size=(20, 13)).astype(np.float32) for _ in range(3)]
+    motors[0][:, 12] = 0.3
+    for m in motors:
+        m[:, 12] = 0.3  # a DoF that never moves
+    norm = MotorNormalizer.fit(motors)
+    assert norm.std[12] == pytest.approx(1e-3)
+    x = motors[1]
+    assert np.allclose(norm.denormalize(norm.normalize(x)), x, atol=1e-5)
+    z = norm.normalize(np.concatenate(motors))
+    assert np.allclose(z[:, :12].mean(0), 0, atol=1e-5) and np.allclose(z[:, :12].std(0), 1, atol=1e-4)
+    again = MotorNormalizer.from_dict(norm.to_dict())
+    assert np.array_equal(again.mean, norm.mean) and np.array_equal(again.std, norm.std)
+
+
+def test_split_is_seeded_disjoint_and_keeps_one_validation_episode():
+    tr, va = split_indices(10, 0.2, seed=1)
+    assert len(va) == 2 and not set(tr) & set(va) and sorted(tr + va) == list(range(10))
+    assert split_indices(10, 0.2, seed=1) == (tr, va)
+    assert len(split_indices(3, 0.05, 0)[1]) == 1
+    assert split_indices(3, 0.0, 0) == ([0, 1, 2], [])
+
+
+@pytest.fixture
+def data(tmp_path):
+    write_synthetic_dataset(tmp_path / "d", n=5, lengths=[12, 12, 10, 12, 9])
+    return load_episodes(tmp_path / "d", 8, 16)
+
+
+def test_load_resizes_once_and_keeps_uint8(data):
+    assert len(data) == 5 and data.images[0].dtype == torch.uint8
+    assert data.images[0].shape == (12, 2, 3, 8, 16) and data.images[4].shape[0] == 9
+
+
+def test_load_rejects_a_folder_without_episodes(tmp_path):
+    with pytest.raises(DatasetError, match="no episode"):
+        load_episodes(tmp_path, 8, 16)
+
+
+def test_batches_depend_only_on_seed_and_step_and_cover_each_epoch(data):
+    norm = MotorNormalizer.fit(data.motor)
+    idx = [0, 1, 2, 3]
+    aug = DataConfig(brightness=0.3, shift_px=2)
+    a = SequenceSampler(data, idx, norm, batch_size=2, aug=aug, seed=4)
+    b = SequenceSampler(data, idx, norm, batch_size=2, aug=aug, seed=4)
+    b.batch(7)  # visiting other steps first changes nothing
+    for step in (0, 3, 1):
+        x, y = a.batch(step), b.batch(step)
+        assert torch.equal(x.left, y.left) and torch.equal(x.motor, y.motor)
+    assert not torch.equal(a.batch(0).left, a.batch(1).left)
+    # Two steps of batch 2 = one epoch over 4 episodes: every episode exactly once.
+    seen = [a._episode(k) for k in range(4)]
+    assert sorted(seen) == idx
+
+
+def test_padding_and_mask_for_shorter_episodes(data):
+    norm = MotorNormalizer.fit(data.motor)
+    batches = list(full_sequences(data, [0, 4], norm, batch_size=2))
+    assert len(batches) == 1
+    bt = batches[0]
+    assert bt.left.shape == (2, 12, 3, 8, 16)
+    assert bt.mask[0].all() and bt.mask[1, :9].all() and not bt.mask[1, 9:].any()
+
+
+def test_windows_have_the_requested_length(data):
+    norm = MotorNormalizer.fit(data.motor)
+    s = SequenceSampler(data, [0, 1, 3], norm, batch_size=3, window=5, seed=0)
+    bt = s.batch(2)
+    assert bt.left.shape[1] == 5 and bt.mask.all()
+
+
+def test_augmentation_is_identical_over_time_and_across_eyes(data):
+    norm = MotorNormalizer.fit(data.motor)
+    plain = SequenceSampler(data, [0], norm, batch_size=1, seed=0)
+    jitter = SequenceSampler(data, [0], norm, batch_size=1, seed=0,
+                             aug=DataConfig(brightness=0.4, contrast=0.4, color=0.3))
+    x, y = plain.batch(0), jitter.batch(0)
+    # One photometric transform per sequence: the same per-channel affine map at every step and eye.
+    for c in range(3):
+        src = torch.cat([x.left[0, :, c].flatten(), x.right[0, :, c].flatten()])
+        dst = torch.cat([y.left[0, :, c].flatten(), y.right[0, :, c].flatten()])
+        keep = (dst > 0.01) & (dst < 0.99)  # unclipped pixels
+        A = torch.stack([src[keep], torch.ones_like(src[keep])], 1)
+        coef = torch.linalg.lstsq(A, dst[keep][:, None]).solution
+        assert (A @ coef - dst[keep][:, None]).abs().max() < 1e-4
+    shift = SequenceSampler(data, [0], norm, batch_size=1, seed=0, aug=DataConfig(shift_px=2))
+    z = shift.batch(0)
+    # Find the shift of frame 0 and check every frame and both eyes moved by the same amount.
+    found = None
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            ref = torch.roll(x.left[0, 0], (dy, dx), (-2, -1))[:, 2:-2, 2:-2]
+            if torch.allclose(ref, z.left[0, 0, :, 2:-2, 2:-2]):
+                found = (dy, dx)
+    assert found is not None
+    for t in range(x.left.shape[1]):
+        for eye in ("left", "right"):
+            ref = torch.roll(getattr(x, eye)[0, t], found, (-2, -1))[:, 2:-2, 2:-2]
+            assert torch.allclose(ref, getattr(z, eye)[0, t, :, 2:-2, 2:-2])
+
+
+def test_motor_noise_perturbs_inputs_only_and_is_reproducible(data):
+    norm = MotorNormalizer.fit(data.motor)
+    s = SequenceSampler(data, [0, 1], norm, batch_size=2, seed=0, aug=DataConfig(motor_noise=0.1))
+    clean = SequenceSampler(data, [0, 1], norm, batch_size=2, seed=0)
+    a, b, c = s.batch(3), s.batch(3), clean.batch(3)
+    assert torch.equal(a.motor, c.motor)                       # targets stay clean
+    assert torch.equal(a.motor_in, b.motor_in)                 # same (seed, step): same noise
+    d = (a.motor_in - a.motor)
+    assert 0.07 < float(d.std()) < 0.13 and c.motor_in is c.motor

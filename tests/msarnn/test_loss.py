@@ -1,0 +1,86 @@
+import math
+
+import numpy as np
+import torch
+from conftest import synthetic_episode, tiny_model_config
+
+from msarnn.config import OptimConfig
+from msarnn.data import episode_to_tensors
+from msarnn.loss import alpha_at, msarnn_loss
+from msarnn.model import MSARNN, SequenceOutput
+
+
+def test_alpha_rises_geometrically_from_start_to_end_then_holds():
+    o = OptimConfig(steps=1000, alpha_start=1e-4, alpha_end=0.1, alpha_ramp_fraction=0.5)
+    values = [alpha_at(s, o) for s in range(0, 1001, 50)]
+    assert math.isclose(values[0], 1e-4)
+    assert all(b >= a for a, b in zip(values, values[1:]))
+    assert math.isclose(alpha_at(250, o), math.sqrt(1e-4 * 0.1), rel_tol=1e-9)  # geometric midpoint
+    assert alpha_at(500, o) == alpha_at(1000, o) == 0.1
+
+
+def _out(B=2, T=5, N=3, D=4, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    r = lambda *s: torch.rand(*s, generator=g)  # noqa: E731
+    return SequenceOutput(r(B, T, N, 2), r(B, T, N, 2), r(B, T, N, 2), r(B, T, N, 2), r(B, T, D)), r(B, T, D)
+
+
+def test_loss_terms_match_the_papers_equations():
+    out, motor = _out()
+    terms = msarnn_loss(out, motor, None, alpha=0.3, smooth_weight=0.1)
+    pm = out.pred_motor.numpy()
+    m = motor.numpy()
+    motor_mse = np.mean((pm[:, :-1] - m[:, 1:]) ** 2)
+    smooth = np.mean((pm[:, 1:-1] - pm[:, :-2]) ** 2)
+    lp = (np.mean((out.pred_left[:, :-1].numpy() - out.points_left[:, 1:].numpy()) ** 2)
+          + np.mean((out.pred_right[:, :-1].numpy() - out.points_right[:, 1:].numpy()) ** 2))
+    assert np.isclose(float(terms.motor), motor_mse, rtol=1e-5)
+    assert np.isclose(float(terms.smooth), smooth, rtol=1e-5)
+    assert np.isclose(float(terms.points), lp, rtol=1e-5)
+    assert np.isclose(float(terms.total), motor_mse + 0.1 * smooth + 0.3 * lp, rtol=1e-5)
+
+
+def test_mask_drops_padded_steps():
+    out, motor = _out(B=2, T=6)
+    mask = torch.ones(2, 6, dtype=torch.bool)
+    mask[1, 4:] = False
+    full = msarnn_loss(out, motor, mask)
+    # Changing padded steps of sequence 1 must not change the loss.
+    out.pred_motor[1, 3:] += 5.0
+    out.points_left[1, 4:] += 5.0
+    motor[1, 4:] -= 5.0
+    again = msarnn_loss(out, motor, mask)
+    # pred_motor[1, 3] predicts step 4 (padded) and is the later half of smoothing pair (2,3)... only pairs
+    # whose target step is valid count: (pred 3 vs target 4) is out, smoothing (pred 3 − pred 2) targets step 4: out.
+    assert torch.isclose(full.motor, again.motor) and torch.isclose(full.points, again.points)
+    assert torch.isclose(full.smooth, again.smooth)
+
+
+def test_gradients_of_lp_alone_reach_the_msa_parameters():
+    torch.manual_seed(0)
+    ep = synthetic_episode(5, T=6)  # a moving bright square: smooth, structured attention maps
+    frames = episode_to_tensors(ep.left, ep.right, 16, 32).float() / 255
+    model = MSARNN(tiny_model_config("msa"))
+    out, _ = model(frames[None, :, 0], frames[None, :, 1], torch.zeros(1, 6, 13))
+    terms = msarnn_loss(out, torch.zeros(1, 6, 13), None, alpha=1.0)
+    terms.points.backward()  # L_p only
+    enc = model.encoder
+    for name, p in [("key conv", enc.key[0].weight), ("stage 1 conv", enc.stages[0][0].weight),
+                    ("stage 3 conv", enc.stages[2][0].weight), ("query 2 conv", enc.queries[1][0].weight),
+                    ("fusion BN", enc.fuse_norm.weight)]:
+        assert p.grad is not None and torch.isfinite(p.grad).all(), name
+        assert p.grad.abs().sum() > 0, f"no L_p gradient reaches the {name}"
+    # ... and, being bidirectional, it also trains the point predictor.
+    assert model.hlstm.head_left.weight.grad.abs().sum() > 0
+
+
+def test_with_pytorchs_default_gain_the_t_0001_softmax_is_one_hot_and_blocks_gradients():
+    """Why attention_gain_init exists: with γ = 1 the encoder gets no gradient at all (fp32 underflow)."""
+    torch.manual_seed(0)
+    ep = synthetic_episode(5, T=6)
+    frames = episode_to_tensors(ep.left, ep.right, 16, 32).float() / 255
+    cfg = tiny_model_config("msa")
+    model = MSARNN(type(cfg)(**{**cfg.__dict__, "attention_gain_init": 1.0}))
+    out, _ = model(frames[None, :, 0], frames[None, :, 1], torch.zeros(1, 6, 13))
+    msarnn_loss(out, torch.zeros(1, 6, 13), None, alpha=1.0).total.backward()
+    assert model.encoder.key[0].weight.grad.abs().sum() == 0

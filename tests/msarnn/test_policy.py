@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+import torch
+from conftest import synthetic_episode, tiny_model_config
+
+from msarnn.checkpoint import CheckpointError, save_checkpoint
+from msarnn.data import MotorNormalizer, episode_to_tensors
+from msarnn.model import MSARNN
+from msarnn.policy import MSARNNPolicy
+from robot_hal.interface import Observation
+from robot_hal.loop import PolicyAction
+
+
+def _obs(left, right, motor):
+    return Observation(left=left, right=right, arm_position=motor[:9].astype(np.float64), arm_velocity=np.zeros(9),
+                       base=motor[9:].astype(np.float64), base_velocity=np.zeros(4), timestamp=0.0)
+
+
+@pytest.fixture
+def ckpt(tmp_path):
+    torch.manual_seed(0)
+    model = MSARNN(tiny_model_config("msa")).eval()
+    norm = MotorNormalizer(mean=np.linspace(-0.5, 0.5, 13).astype(np.float32), std=np.full(13, 0.2, np.float32))
+    return save_checkpoint(tmp_path / "ck", model, norm, step=1), model, norm
+
+
+def test_policy_steps_match_the_model_on_resized_camera_images(ckpt):
+    path, model, norm = ckpt
+    policy = MSARNNPolicy.from_checkpoint(path, threads=None)
+    ep = synthetic_episode(3, T=4, H=64, W=128)  # camera size ≠ model size (16×32): the policy resizes
+    frames = episode_to_tensors(ep.left, ep.right, 16, 32).float() / 255  # what training would see
+    motor_n = torch.from_numpy(norm.normalize(ep.motor))
+    with torch.no_grad():
+        ref, _ = model(frames[None, :, 0], frames[None, :, 1], motor_n[None])
+    policy.reset()
+    for t in range(4):
+        act = policy.step(_obs(ep.left[t], ep.right[t], ep.motor[t]))
+        assert isinstance(act, PolicyAction)
+        assert act.target.shape == (13,) and act.target.dtype == np.float64
+        # The target is R̂_{t+1} de-normalized with the checkpoint's statistics; the state carries over.
+        expected = norm.denormalize(ref.pred_motor[0, t].numpy())
+        assert np.allclose(act.target, expected, atol=1e-5)
+        for key, ref_pts in (("points_left", ref.points_left), ("points_right", ref.points_right),
+                             ("pred_points_left", ref.pred_left), ("pred_points_right", ref.pred_right)):
+            assert act.info[key].shape == (3, 2)
+            assert np.allclose(act.info[key], ref_pts[0, t].numpy(), atol=1e-5), key
+        assert 0 < act.info["latency_s"] < 5 and act.info["step"] == t
+
+
+def test_reset_clears_the_recurrent_state(ckpt):
+    policy = MSARNNPolicy.from_checkpoint(ckpt[0], threads=None)
+    ep = synthetic_episode(4, T=3, H=16, W=32)
+    obs = [_obs(ep.left[t], ep.right[t], ep.motor[t]) for t in range(3)]
+    first = [policy.step(o).target for o in obs]
+    policy.reset()
+    again = [policy.step(o).target for o in obs]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert not np.allclose(first[0], first[2])
+
+
+def test_mono_policy_ignores_the_right_image(tmp_path):
+    torch.manual_seed(0)
+    norm = MotorNormalizer(mean=np.zeros(13, np.float32), std=np.ones(13, np.float32))
+    path = save_checkpoint(tmp_path / "m", MSARNN(tiny_model_config("mono")).eval(), norm, step=1)
+    policy = MSARNNPolicy.from_checkpoint(path, threads=None)
+    ep = synthetic_episode(1, T=1, H=16, W=32)
+    a = policy.step(_obs(ep.left[0], ep.right[0], ep.motor[0]))
+    policy.reset()
+    b = policy.step(_obs(ep.left[0], np.zeros_like(ep.right[0]), ep.motor[0]))
+    assert np.array_equal(a.target, b.target)
+    assert np.array_equal(a.info["points_left"], a.info["points_right"])
+    with pytest.raises(CheckpointError, match="variant 'mono' but variant 'msa' was requested"):
+        MSARNNPolicy.from_checkpoint(path, expect_variant="msa", threads=None)
