@@ -1,8 +1,8 @@
-"""The main job's defaults: the demo sweep with the shipped checkpoints where they exist.
+"""The main job's defaults: the demo sweep, with the shipped checkpoints where they exist.
 
-`msarnn demo` runs `scenarios/sweeps/demo.toml` (a few episodes of each disturbance condition). Its
-policies are replaced by the shipped MSARNN checkpoints (`checkpoints/<task>/msa/`) when every task of
-the sweep has one; otherwise the scripted expert runs, and the demo says so.
+`msarnn demo` runs `scenarios/sweeps/demo.toml` (two episodes of each disturbance condition of each
+task) with the scripted expert, and — on the tasks that have a shipped MSARNN checkpoint
+(`checkpoints/<task>/msa/checkpoint.json`) — with MSARNN too, into one run folder and one report.
 """
 from __future__ import annotations
 
@@ -17,19 +17,19 @@ CHECKPOINTS = PROJECT_ROOT / "checkpoints"
 
 
 def shipped_checkpoint(task: str, variant: str = "msa") -> Path | None:
-    """The committed checkpoint folder of `task` (with its model card), or None."""
+    """The committed checkpoint folder of `task` (beside its MODEL_CARD.md), or None."""
     d = CHECKPOINTS / task / variant
-    return d if (d / "config.json").exists() else None
+    return d if (d / "checkpoint.json").exists() else None
 
 
-def demo_sweep(path: str | Path | None = None):
-    """(Sweep, description of the policy used)."""
+def demo_sweeps(path: str | Path | None = None) -> list:
+    """The sweeps the demo runs into one folder: the expert on every scenario, then MSARNN on the
+    scenarios whose task has a shipped checkpoint (none when no checkpoint is shipped)."""
     sweep = load_sweep(path or DEMO_SWEEP)
-    tasks = sorted({s.task for s in sweep.scenarios})
-    found = {t: shipped_checkpoint(t) for t in tasks}
-    if all(found.values()):
-        policy = PolicyRef(name="MSARNN", path=None, per_task=tuple((t, str(p)) for t, p in found.items()))
-        return replace(sweep, policies=(policy,)), "shipped MSARNN checkpoints: " + ", ".join(str(p) for p in found.values())
-    missing = [t for t, p in found.items() if p is None]
-    return replace(sweep, policies=(PolicyRef(name="expert", path="expert"),)), \
-        f"scripted expert (no shipped checkpoint for {', '.join(missing)})"
+    sweeps = [replace(sweep, policies=(PolicyRef(name="expert", path="expert"),))]
+    found = {s.task: shipped_checkpoint(s.task) for s in sweep.scenarios}
+    found = {t: p for t, p in found.items() if p is not None}
+    if found:
+        policy = PolicyRef(name="MSARNN", path=None, per_task=tuple((t, str(p)) for t, p in sorted(found.items())))
+        sweeps.append(replace(sweep, scenarios=tuple(s for s in sweep.scenarios if s.task in found), policies=(policy,)))
+    return sweeps

@@ -1,4 +1,6 @@
 """Collection: kept episodes validate, a killed collection resumes to the same dataset as an uninterrupted one."""
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -24,11 +26,11 @@ def test_killed_collection_resumes_to_the_same_dataset(tmp_path):
     assert summary["kept"] == 2, summary
     assert check_dataset(ref) == []
 
-    proc = subprocess.Popen(_collect_cmd(cut, 2))
+    proc = subprocess.Popen(_collect_cmd(cut, 2), start_new_session=True)
     deadline = time.monotonic() + 120
     while not list(cut.glob("episode_*.npz")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    proc.kill()
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole job, pool workers included, as a kill -9 of the run would
     proc.wait()
     # whatever the kill interrupted, every episode file present is complete and valid
     assert check_dataset(cut) == []

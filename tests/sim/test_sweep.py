@@ -1,5 +1,7 @@
 """Sweeps: the CI sweep of the expert over nominal scenarios; a killed sweep resumes to identical results."""
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -31,12 +33,12 @@ def test_ci_sweep_expert_nominal_and_resume(tmp_path):
 
     cut = tmp_path / "cut"
     code = f"from sim.sweep import run_sweep; run_sweep({str(CI_SWEEP)!r}, {str(cut)!r}, workers=1, quiet=True)"
-    proc = subprocess.Popen([sys.executable, "-c", code])
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True)
     log = cut / "episodes.jsonl"
     deadline = time.monotonic() + 120
     while (not log.exists() or not log.read_text().strip()) and time.monotonic() < deadline:
         time.sleep(0.2)
-    proc.kill()
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole job, pool workers included, as a kill -9 of the run would
     proc.wait()
     n_before = len(load_episodes(cut))
     assert 0 < n_before < len(load_episodes(ref)), "the kill should land mid-sweep"
