@@ -61,7 +61,7 @@ def test_builtin_sweeps_cover_the_papers_tables():
     assert {(s.task, s.name) for s in t3.scenarios} == {
         (t, c) for t in TASKS for c in ("nominal", "visual_distractor", "low_light", "unseen_background")}
     assert [p.name for p in t3.policies] == ["expert", "msarnn"]
-    assert t3.policies[1].for_task("take_kettle").endswith("take_kettle/msarnn.safetensors")
+    assert t3.policies[1].for_task("take_kettle") == "checkpoints/take_kettle/msa"  # shipped folder
     assert t3.policies[0].for_task("take_kettle") == "expert"
     t2 = load_sweep(SCEN / "sweeps" / "table2.toml")
     assert sorted(s.task for s in t2.scenarios) == sorted(TASKS) and all(s.episodes == 50 for s in t2.scenarios)
