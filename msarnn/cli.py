@@ -117,13 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("data")
     p.set_defaults(func=_cmd_check_data)
 
-    try:
-        from msarnn.train import add_cli as add_train_cli
-    except ImportError as e:  # the training module is optional until it exists
-        if "msarnn.train" not in str(e):
-            raise
-    else:
-        add_train_cli(sub)
+    from msarnn.train import add_cli as add_train_cli
+
+    add_train_cli(sub)
 
     p = _sub(sub, "eval", "run closed-loop episodes of a policy on a scenario; records episodes.jsonl, summary, table",
              "msarnn eval --policy checkpoints/place_coffee/msa --scenario scenarios/place_coffee/nominal.toml --episodes 10 --video")

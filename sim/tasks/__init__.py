@@ -6,11 +6,7 @@ from sim.tasks.base import TASK_REGISTRY, TAUGHT_LATERAL, UNSEEN_LATERAL, TableF
 _TASK_MODULES = ("place_coffee", "open_microwave", "take_kettle", "retrieve_clothing")
 TASK_NAMES = _TASK_MODULES
 
-for _name in _TASK_MODULES:
-    try:
-        import_module(f"sim.tasks.{_name}")
-    except ModuleNotFoundError as e:  # a task module not written yet
-        if e.name != f"sim.tasks.{_name}":
-            raise
+for _name in _TASK_MODULES:  # each module registers its Task subclass with @register
+    import_module(f"sim.tasks.{_name}")
 
 __all__ = ["TASK_REGISTRY", "TASK_NAMES", "TAUGHT_LATERAL", "UNSEEN_LATERAL", "TableFrame", "Task", "TaskConfig", "register"]
