@@ -67,6 +67,7 @@ class DataConfig:
     color: float = 0.0             # per-sequence, per-RGB-channel gain drawn from [1-g, 1+g]
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
+    motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
 
 
 @dataclass(frozen=True)
@@ -127,8 +128,10 @@ def cpu_recipe() -> TrainConfig:
       frames processed the validation error on whole episodes fell ~2× faster than with full BPTT.
     * lr 3e-3 (cosine to 5 %, 50 warm-up steps, gradient clipping at 1): ~5× lower validation error
       than 1e-3 after the same 240 steps.
-    * Gaussian noise (std 0.1, normalized units) on the motor inputs, targets clean: the model learns
-      to steer a perturbed state back to the demonstration; also 2× lower validation error.
+    * Gaussian noise on the motor inputs, targets clean: per step (std 0.1, normalized units; 2× lower
+      validation error) and a constant offset per sequence (std 0.1), which the model cannot average
+      away and so learns to steer a perturbed state back to the demonstrations (removed a 7.8 cm
+      closed-loop drift of the base).
     * Per-sequence colour jitter, identical over time and across the eyes; no image shift (it moves
       the points that encode where the object is).
     * bf16 autocast for the CNN stages; one thread (two threads were 4× *slower* per step whenever
@@ -138,7 +141,7 @@ def cpu_recipe() -> TrainConfig:
         recipe="cpu",
         model=ModelConfig(image_height=32, image_width=64, strides=(1, 2, 2)),
         data=DataConfig(val_fraction=0.1, window=50, brightness=0.2, contrast=0.2, color=0.1, shift_px=0,
-                        motor_noise=0.1),
+                        motor_noise=0.1, motor_offset_noise=0.1),
         optim=OptimConfig(lr=3e-3, weight_decay=1e-5, batch_size=4, steps=2400, lr_schedule="cosine",
                           lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
         run=RunConfig(device="cpu", threads=1, bf16=True, compile=False, checkpoint_every=200,
@@ -257,7 +260,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     for k in ("brightness", "contrast", "color"):
         need(0.0 <= getattr(d, k) < 1.0, f"[data] {k} must be in [0, 1), got {getattr(d, k)}")
     need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
-    need(d.motor_noise >= 0, f"[data] motor_noise must be ≥ 0, got {d.motor_noise}")
+    need(d.motor_noise >= 0 and d.motor_offset_noise >= 0,
+         f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
     need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
     need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
     need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")

@@ -21,7 +21,9 @@ Batches (`Batch`): left, right (B, T, 3, H, W) float [0, 1]; motor (B, T, D) nor
 clean R_t (the loss targets); motor_in (B, T, D) the model's motor input — R_t plus Gaussian noise
 of std `motor_noise` in training (the SARNN lineage's input noise: the model learns to map a
 perturbed state back to the demonstrated next state, which is what keeps closed loop from
-drifting), otherwise the same tensor as motor; mask (B, T) bool — sequences shorter than the batch's longest are padded by repeating their last step
+drifting) and, with `motor_offset_noise`, a constant offset per sequence (noise the model cannot
+average away: it has to recover the clean state from what the demonstrations look like);
+otherwise the same tensor as motor; mask (B, T) bool — sequences shorter than the batch's longest are padded by repeating their last step
 and masked out of the loss. With `window > 0` each sequence is a random window of that many
 steps (its LSTM state starts from zeros at the window start); with 0 the whole episode (full BPTT).
 
@@ -248,9 +250,11 @@ class SequenceSampler:
             frames = _augment(frames, rng, self.aug)
             items.append((frames, mot[start:start + length]))
         batch = collate(items)
-        if self.aug.motor_noise > 0:
-            noise = rng.standard_normal(size=tuple(batch.motor.shape)).astype(np.float32) * self.aug.motor_noise
-            batch.motor_in = batch.motor + torch.from_numpy(noise)
+        if self.aug.motor_noise > 0 or self.aug.motor_offset_noise > 0:
+            b, t, d = batch.motor.shape
+            noise = rng.standard_normal(size=(b, t, d)) * self.aug.motor_noise
+            noise = noise + rng.standard_normal(size=(b, 1, d)) * self.aug.motor_offset_noise
+            batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
         return batch
 
     def epochs(self, steps: int) -> float:

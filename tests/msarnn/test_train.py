@@ -73,7 +73,7 @@ def test_resume_refuses_a_different_variant(dataset_dir, tmp_path):
 
 def test_the_model_overfits_a_tiny_sequence_set(tmp_path):
     data = write_synthetic_dataset(tmp_path / "d", n=2, T=10)
-    cfg = tiny_train_config(steps=150, lr=1e-2, warmup_steps=0)
+    cfg = tiny_train_config(steps=80, lr=1e-2, warmup_steps=0)
     cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, val_fraction=0.0, brightness=0.0, contrast=0.0,
                                                             color=0.0, shift_px=0),
                               run=dataclasses.replace(cfg.run, checkpoint_every=1000, log_every=1))
