@@ -140,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="run only the episodes not yet recorded in --out")
     p.add_argument("--episodes", type=int, default=None, help="override every scenario's episode count")
     p.add_argument("--videos", type=int, default=0, help="write MP4s for the first N episodes")
+    p.add_argument("--policies", default=None, metavar="NAME,...",
+                   help="run only these policies of the sweep (comma-separated names)")
     p.set_defaults(func=_cmd_sweep)
 
     p = _sub(sub, "report", "write report.md (k/n, rate, 99%% Wilson CI per stage), report.png and summary.json",
@@ -184,8 +186,9 @@ def _cmd_eval(args) -> int:
 def _cmd_sweep(args) -> int:
     from sim.sweep import run_sweep
 
+    names = [n.strip() for n in args.policies.split(",") if n.strip()] if args.policies else None
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
-                     videos=args.videos)
+                     videos=args.videos, policies=names)
     _print_rows(rows, args.out)
     print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
     return 0
@@ -235,6 +238,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; re-run the same command to resume", file=sys.stderr)
         return 130
+    except _user_errors() as e:  # bad input: the message names the file, field and allowed values
+        print(f"msarnn {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Errors that mean bad input (not a bug): reported as one line, exit status 2, no traceback."""
+    from msarnn.checkpoint import CheckpointError
+    from msarnn.config import ConfigError
+    from robot_hal.urdf_spec import UrdfError
+    from sim.dataset import DatasetError
+    from sim.scenario import ScenarioError
+
+    return (ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError)
 
 
 if __name__ == "__main__":

@@ -253,7 +253,8 @@ class SequenceSampler:
         if self.aug.motor_noise > 0 or self.aug.motor_offset_noise > 0:
             b, t, d = batch.motor.shape
             noise = rng.standard_normal(size=(b, t, d)) * self.aug.motor_noise
-            noise = noise + rng.standard_normal(size=(b, 1, d)) * self.aug.motor_offset_noise
+            if self.aug.motor_offset_noise > 0:   # drawn only when used: the rng stream of older runs is kept
+                noise = noise + rng.standard_normal(size=(b, 1, d)) * self.aug.motor_offset_noise
             batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
         return batch
 

@@ -15,12 +15,12 @@ import json
 import multiprocessing as mp
 import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from sim.progress import Progress
 from sim.report import EPISODES_FILE, load_episodes, write_report
-from sim.scenario import EpisodeSpec, load_sweep
+from sim.scenario import EpisodeSpec, ScenarioError, load_sweep
 
 
 @dataclass(frozen=True)
@@ -58,11 +58,27 @@ def _key(rec: dict) -> tuple:
     return (rec["task"], rec["condition"], rec["policy"], rec["episode"])
 
 
+def select_policies(sweep, names: list[str] | None):
+    """The sweep with only the named policies (file order kept); None keeps them all. An unknown
+    name is an error naming the sweep file and the policies it has."""
+    if not names:
+        return sweep
+    have = [p.name for p in sweep.policies]
+    unknown = [n for n in names if n not in have]
+    if unknown:
+        raise ScenarioError(sweep.path, "policies", f"no policy named {', '.join(map(repr, unknown))}; "
+                                                    f"this sweep has {', '.join(map(repr, have))}")
+    return replace(sweep, policies=tuple(p for p in sweep.policies if p.name in names))
+
+
 def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: bool = False,
-              episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None):
+              episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None,
+              policies: list[str] | None = None):
     """Run (or resume) a sweep (a file path or a loaded `sim.scenario.Sweep`) into `out`;
-    `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos."""
+    `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos; `policies`
+    restricts the run to the named policies (the report covers every record in `out`)."""
     sweep = load_sweep(sweep_path) if isinstance(sweep_path, (str, Path)) else sweep_path
+    sweep = select_policies(sweep, policies)
     sweep_path = sweep.path
     if episodes is not None:
         sweep = type(sweep)(path=sweep.path, name=sweep.name, description=sweep.description,

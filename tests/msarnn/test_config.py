@@ -61,3 +61,18 @@ def test_shipped_config_files_resolve():
     root = Path(__file__).resolve().parents[2] / "configs"
     for name, recipe in (("train_paper.toml", paper_recipe()), ("train_cpu.toml", cpu_recipe())):
         assert resolve_config(config_file=root / name) == recipe
+
+
+def test_the_v1_config_reproduces_the_shipped_checkpoints_training_config():
+    """configs/train_cpu_v1.toml is the recipe the shipped take_kettle / place_coffee models
+    were trained with; it must stay equal to what their checkpoint.json recorded."""
+    import json
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2]
+    resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_v1.toml"))
+    for task in ("take_kettle", "place_coffee"):
+        recorded = json.loads((root / "checkpoints" / task / "msa" / "checkpoint.json").read_text())["train_config"]
+        # fields added after these runs: their recorded absence means the old behaviour
+        recorded["model"].setdefault("padding", "zeros")
+        recorded["data"].setdefault("motor_offset_noise", 0.0)
+        assert resolved == recorded, task

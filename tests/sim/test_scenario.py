@@ -60,13 +60,15 @@ def test_builtin_sweeps_cover_the_papers_tables():
     assert len(t3.scenarios) == 16 and sum(s.episodes for s in t3.scenarios) == 560  # as Table III
     assert {(s.task, s.name) for s in t3.scenarios} == {
         (t, c) for t in TASKS for c in ("nominal", "visual_distractor", "low_light", "unseen_background")}
-    assert [p.name for p in t3.policies] == ["expert", "msarnn"]
+    assert [p.name for p in t3.policies] == ["expert", "msa"]
     assert t3.policies[1].for_task("take_kettle") == "checkpoints/take_kettle/msa"  # shipped folder
     assert t3.policies[0].for_task("take_kettle") == "expert"
     t2 = load_sweep(SCEN / "sweeps" / "table2.toml")
     assert sorted(s.task for s in t2.scenarios) == sorted(TASKS) and all(s.episodes == 50 for s in t2.scenarios)
     dist = load_sweep(SCEN / "sweeps" / "distance.toml")
-    assert [s.start.distance.lo for s in dist.scenarios] == [0.5, 1.0, 1.5]
+    assert {(s.task, s.start.distance.lo) for s in dist.scenarios} == {(t, d) for t in TASKS for d in (0.5, 1.0, 1.5)}
+    abl = load_sweep(SCEN / "sweeps" / "ablations.toml")
+    assert [p.name for p in abl.policies] == ["msa", "sa", "mono"] and len({s.task for s in abl.scenarios}) == 2
     assert all(s.episodes == 30 for s in dist.scenarios)
     demo = load_sweep(SCEN / "sweeps" / "demo.toml")
     assert len(demo.scenarios) == 16 and all(s.episodes == 2 for s in demo.scenarios)

@@ -46,3 +46,23 @@ def test_ci_sweep_expert_nominal_and_resume(tmp_path):
         run_sweep(CI_SWEEP, cut, workers=1, quiet=True)
     run_sweep(CI_SWEEP, cut, workers=2, resume=True, quiet=True)
     assert _table(cut) == _table(ref)
+
+
+def test_select_policies_keeps_the_named_ones_in_file_order_and_names_unknown_ones():
+    from sim.scenario import load_sweep
+    from sim.sweep import select_policies
+
+    sweep = load_sweep(ROOT / "scenarios" / "sweeps" / "ablations.toml")
+    assert [p.name for p in select_policies(sweep, ["mono", "sa"]).policies] == ["sa", "mono"]
+    assert select_policies(sweep, None) is sweep
+    with pytest.raises(ValueError, match=r"ablations.toml: policies: no policy named 'act'.*'msa', 'sa', 'mono'"):
+        select_policies(sweep, ["act"])
+
+
+def test_sweep_cli_with_an_unknown_policy_fails_with_a_message_and_runs_nothing(tmp_path, capsys):
+    from msarnn.cli import main
+
+    code = main(["sweep", str(CI_SWEEP), "--out", str(tmp_path / "o"), "--policies", "nobody"])
+    assert code == 2
+    assert "no policy named 'nobody'" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "episodes.jsonl").exists()
