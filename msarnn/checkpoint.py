@@ -104,6 +104,7 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
             "train_config": config_to_dict(train_config) if train_config is not None else None,
             "metrics": metrics or {},
             "data": data or {},
+            "task": (data or {}).get("task"),   # what the policy was trained to do (rollouts check it)
             "point_convention": "(row, col) in [0, 1]: row = h/(H-1) from the top, col = w/(W-1) from the left",
         }
         with open(tmp / META_FILE, "w") as f:

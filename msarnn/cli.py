@@ -142,12 +142,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--videos", type=int, default=0, help="write MP4s for the first N episodes")
     p.add_argument("--policies", default=None, metavar="NAME,...",
                    help="run only these policies of the sweep (comma-separated names)")
+    p.add_argument("--traces", action="store_true",
+                   help="also write per-step points and motor-LSTM states to OUT/traces/*.npz (for `msarnn pca`)")
     p.set_defaults(func=_cmd_sweep)
 
     p = _sub(sub, "report", "write report.md (k/n, rate, 99%% Wilson CI per stage), report.png and summary.json",
              "msarnn report runs/table3")
     p.add_argument("run", help="a run folder holding episodes.jsonl")
     p.set_defaults(func=_cmd_report)
+
+    p = _sub(sub, "pca", "PCA of the low-level motor LSTM's hidden states by start position (paper Fig. 10)",
+             "msarnn pca runs/pca --task place_coffee --out docs/results/pca_place_coffee.png")
+    p.add_argument("runs", nargs="+", help="run folders of `msarnn sweep ... --traces`")
+    p.add_argument("--task", required=True)
+    p.add_argument("--condition", default=None, help="only episodes of this scenario (default: all)")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.add_argument("--window", type=int, default=50, help="steps averaged for the offset fit (default 50)")
+    p.set_defaults(func=_cmd_pca)
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
              "msarnn demo --out runs/demo --workers 2")
@@ -188,7 +199,7 @@ def _cmd_sweep(args) -> int:
 
     names = [n.strip() for n in args.policies.split(",") if n.strip()] if args.policies else None
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
-                     videos=args.videos, policies=names)
+                     videos=args.videos, policies=names, traces=args.traces)
     _print_rows(rows, args.out)
     print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
     return 0
@@ -200,6 +211,20 @@ def _cmd_report(args) -> int:
     rows = write_report(args.run)
     _print_rows(rows, args.run)
     print(f"wrote {Path(args.run) / 'report.md'}, {Path(args.run) / 'report.png'}, {Path(args.run) / 'summary.json'}")
+    return 0
+
+
+def _cmd_pca(args) -> int:
+    from msarnn.analysis import load_traces, motor_state_pca, plot_pca, summary_lines
+
+    traces = load_traces(args.runs, task=args.task, condition=args.condition)
+    if not traces:
+        raise FileNotFoundError(f"no MSARNN episode traces of task {args.task!r} in {', '.join(args.runs)} "
+                                f"(run the sweep with --traces)")
+    results = {name: motor_state_pca(eps, window=args.window) for name, eps in traces.items()}
+    plot_pca(results, args.out, title=f"{args.task}: motor-LSTM hidden states (PCA)")
+    print("\n".join(summary_lines(results)))
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -55,6 +55,7 @@ class MSARNNPolicy:
         self.device = torch.device(device)
         self.checkpoint_path = checkpoint_path
         self.config = model.config
+        self.task: str | None = None   # the task of the training data, from the checkpoint (None: unknown)
         self._state = None
         self._t = 0
 
@@ -72,6 +73,7 @@ class MSARNNPolicy:
             bf16 = bool(((ckpt.meta.get("train_config") or {}).get("run") or {}).get("bf16", False))
         policy = cls(ckpt.build_model(device), ckpt.normalizer, device=device, bf16=bf16, checkpoint_path=ckpt.path,
                      fold=fold)
+        policy.task = ckpt.meta.get("task") or (ckpt.meta.get("data") or {}).get("task")
         if warmup:
             policy.warmup()
         return policy
@@ -117,6 +119,7 @@ class MSARNNPolicy:
             "points_right": out.points_right[0].cpu().numpy().astype(np.float64),
             "pred_points_left": out.pred_left[0].cpu().numpy().astype(np.float64),
             "pred_points_right": out.pred_right[0].cpu().numpy().astype(np.float64),
+            "h_motor": self._state.h_motor[0].float().cpu().numpy(),  # (motor_hidden,) low-level motor LSTM h
             "step": self._t,
             "latency_s": time.perf_counter() - t0,
         }

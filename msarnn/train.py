@@ -61,6 +61,14 @@ class TrainResult:
     val_metrics: dict          # last validation metrics (empty without a validation split)
 
 
+
+def dataset_task(data_dir: str | Path) -> str | None:
+    """The task the episodes in `data_dir` demonstrate (from the first episode's metadata), or None."""
+    from sim.dataset import list_episodes, read_meta
+
+    files = list_episodes(data_dir)
+    return read_meta(files[0]).get("task") if files else None
+
 def lr_at(step: int, cfg: TrainConfig) -> float:
     """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr."""
     o = cfg.optim
@@ -223,7 +231,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         f"N={cfg.model.num_points}; recipe {cfg.recipe}; {cfg.optim.steps} steps of batch {cfg.optim.batch_size} "
         f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
 
-    data_info = {"dir": str(data_dir), "train_episodes": [data.names[i] for i in train_idx],
+    data_info = {"dir": str(data_dir), "task": dataset_task(data_dir),
+                 "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx]}
     losses = LossLog(run_dir, start)
     progress = Progress(cfg.optim.steps, log)

@@ -53,15 +53,24 @@ def make_policy(ref: str, world, base: Path | None = None):
     return policy
 
 
+TRACE_KEYS = ("points_left", "points_right", "h_motor")
+
+
 def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | None = None,
-                         video_path: str | Path | None = None, base: Path | None = None) -> dict:
-    """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md)."""
+                         video_path: str | Path | None = None, base: Path | None = None,
+                         trace_path: str | Path | None = None) -> dict:
+    """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md).
+
+    `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
+    target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
+    (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
     from sim.episode import run_task_episode
     from sim.tasks import TaskConfig
     from sim.world import World, WorldConfig
 
     t0 = time.perf_counter()
     frames: list[np.ndarray] = []
+    trace: dict[str, list] = {"motor": [], "target": [], "stages": [], **{k: [] for k in TRACE_KEYS}}
     tcp_path = [0.0]
     last_tcp: list = [None]
 
@@ -76,6 +85,14 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
             if last_tcp[0] is not None:
                 tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
             last_tcp[0] = pos
+            if trace_path is not None:
+                info = action.info or {}
+                trace["motor"].append(np.asarray(obs.motor, dtype=np.float32))
+                trace["target"].append(np.asarray(action.target, dtype=np.float32))
+                trace["stages"].append(np.asarray(flags, dtype=bool))
+                for k in TRACE_KEYS:
+                    if info.get(k) is not None:
+                        trace[k].append(np.asarray(info[k], dtype=np.float32))
             if video_path is not None:
                 from sim.video import compose_frame
 
@@ -91,6 +108,8 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         from sim.video import write_mp4
 
         write_mp4(frames, video_path)
+    if trace_path is not None:
+        _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
     lat = ep.log.latency * 1e3
     return {
         "task": spec.task,
@@ -116,4 +135,20 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         "clipped": ep.log.n_clipped,
         "duration_s": round(time.perf_counter() - t0, 3),
         "video": str(video_path) if video_path is not None and frames else None,
+        "trace": str(trace_path) if trace_path is not None else None,
     }
+
+
+def _write_trace(path: str | Path, arrays: dict[str, np.ndarray], spec: EpisodeSpec) -> None:
+    """Atomic .npz write (a killed sweep never leaves a half file that a resume would trust)."""
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, lateral_offset=np.float64(spec.lateral_offset),
+                            start_distance=np.float64(spec.start_distance), **arrays)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)

@@ -44,14 +44,15 @@ def sweep_jobs(sweep) -> list[Job]:
     return jobs
 
 
-def _run_job(spec_dict: dict, policy_ref: str, policy_name: str, base: str, video: str | None) -> dict:
+def _run_job(spec_dict: dict, policy_ref: str, policy_name: str, base: str, video: str | None,
+             trace: str | None = None) -> dict:
     import torch
 
     torch.set_num_threads(1)  # one core per worker: the pool is the parallelism
     from sim.rollout import run_scenario_episode
 
     return run_scenario_episode(EpisodeSpec.from_dict(spec_dict), policy_ref, policy_name,
-                                video_path=video, base=Path(base))
+                                video_path=video, base=Path(base), trace_path=trace)
 
 
 def _key(rec: dict) -> tuple:
@@ -73,10 +74,11 @@ def select_policies(sweep, names: list[str] | None):
 
 def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: bool = False,
               episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None,
-              policies: list[str] | None = None):
+              policies: list[str] | None = None, traces: bool = False):
     """Run (or resume) a sweep (a file path or a loaded `sim.scenario.Sweep`) into `out`;
     `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos; `policies`
-    restricts the run to the named policies (the report covers every record in `out`)."""
+    restricts the run to the named policies (the report covers every record in `out`); `traces`
+    writes each episode's per-step arrays (points, motor-LSTM state) to OUT/traces/<episode>.npz."""
     sweep = load_sweep(sweep_path) if isinstance(sweep_path, (str, Path)) else sweep_path
     sweep = select_policies(sweep, policies)
     sweep_path = sweep.path
@@ -109,7 +111,8 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
         def submit(job: Job) -> None:
             name = f"{job.spec.task}_{job.spec.scenario}_{job.policy_name}_{job.spec.episode:03d}".replace("/", "-")
             video = str(video_dir / f"{name}.mp4") if position[job.key] < videos else None
-            pending[pool.submit(_run_job, job.spec.to_dict(), job.policy_ref, job.policy_name, base, video)] = job
+            trace = str(out / "traces" / f"{name}.npz") if traces else None
+            pending[pool.submit(_run_job, job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace)] = job
 
         for job in it:  # keep two jobs per worker in flight
             submit(job)
