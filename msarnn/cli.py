@@ -130,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
     p.set_defaults(func=_cmd_eval)
 
     p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool; resumable; writes the report",
@@ -188,7 +189,7 @@ def _cmd_eval(args) -> int:
     sweep = Sweep(path=scn.path, name=f"eval {scn.task}/{scn.name}", description="", scenarios=(scn,),
                   policies=(PolicyRef(name=name, path=args.policy),))
     rows = run_sweep(sweep, out, workers=args.workers, resume=args.resume,
-                     videos=scn.episodes if args.video else 0)
+                     videos=scn.episodes if args.video else 0, traces=args.traces)
     _print_rows(rows, out)
     print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")
     return 0

@@ -31,18 +31,20 @@ def main() -> None:
     src = ckpts[-1]
     meta = json.loads((src / "checkpoint.json").read_text())
     variant = meta["model"]["variant"]
-    task = meta.get("task") or run.name.split("-")[0]  # run folders are named <task>-<variant>
+    task = meta.get("task") or (meta.get("data") or {}).get("task") or run.name.split("-")[0]  # runs: <task>-<variant>
+    meta["task"] = task  # runs from before checkpoints recorded it
     dst = ROOT / "checkpoints" / task / variant
-    if dst.exists():
-        shutil.rmtree(dst)
-    dst.mkdir(parents=True)
-    for name in ("checkpoint.json", "model.safetensors"):  # optimizer state stays in the run folder
-        shutil.copy2(src / name, dst / name)
+    tmp = dst.with_name(dst.name + ".tmp")  # assemble beside, then swap: a kill never leaves half a checkpoint
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    shutil.copy2(src / "model.safetensors", tmp / "model.safetensors")  # optimizer state stays in the run folder
+    (tmp / "checkpoint.json").write_text(json.dumps(meta, indent=2))
     rows = list(csv.DictReader(open(run / "losses.csv")))
     val = [r for r in rows if r["split"] == "val"]
     train = [r for r in rows if r["split"] == "train"]
     wall = float(train[-1]["elapsed_s"]) if train else float("nan")
     config = (run / "config.toml").read_text()
+    aug = (meta.get("train_config") or {}).get("data") or {}
     card = f"""# MSARNN ({variant}) — {task}
 
 - **Checkpoint**: `{src.name}` of run `{run}` (step {meta.get('step')}), copied without optimizer state.
@@ -52,7 +54,8 @@ def main() -> None:
   (shared with other jobs), seed {meta.get('train_config', {}).get('run', {}).get('seed', 'see config')}.
 - **Final validation**: {('loss %.4g, motor MSE %.4g, L_p %.4g' % (float(val[-1]['loss']), float(val[-1]['motor']), float(val[-1]['points']))) if val else 'n/a'}
 - **Augmentation**: per-sequence colour jitter (brightness/contrast/colour, identical for both eyes and over time) and
-  Gaussian noise on the motor inputs, as in the config below.
+  Gaussian noise on the motor inputs (σ {aug.get('motor_noise', 0)} per step, σ {aug.get('motor_offset_noise', 0.0)} per-sequence offset;
+  normalized units, targets clean), as in the config below.
 - **Reproduce**: `{args.command}`
 
 {args.notes}
@@ -63,7 +66,15 @@ def main() -> None:
 {config.strip()}
 ```
 """
-    (dst / "MODEL_CARD.md").write_text(card)
+    (tmp / "MODEL_CARD.md").write_text(card)
+    if dst.exists():
+        old = dst.with_name(dst.name + ".old")
+        shutil.rmtree(old, ignore_errors=True)
+        dst.rename(old)
+        tmp.rename(dst)
+        shutil.rmtree(old)
+    else:
+        tmp.rename(dst)
     print(f"shipped {src} -> {dst}")
 
 
