@@ -102,11 +102,17 @@ class MSARNN(nn.Module):
     def extract_points(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """left, right: (M, 3, H, W) → P_left, P_right (M, N, 2). Mono uses left for both eyes."""
         left = _as_float_images(left)
-        right = left if self.config.variant == "mono" else _as_float_images(right)
-        m = left.shape[0]
-        frames = torch.cat([left, right], dim=0)  # one batch: shared weights and BN statistics
         fn = self._train_encoder if self.training else self._eval_encoder
         encoder = fn if fn is not None else self.encoder
+        if self.config.variant == "mono":
+            # the right eye sees a copy of the left: encode it once. Same function and gradients as
+            # encoding [left, left] (a duplicated batch has the same BN mean and variance; only the
+            # running-variance update's n/(n-1), n = frames·H·W, differs, negligibly), half the cost.
+            points = encoder(left)
+            return points, points
+        right = _as_float_images(right)
+        m = left.shape[0]
+        frames = torch.cat([left, right], dim=0)  # one batch: shared weights and BN statistics
         points = encoder(frames)
         return points[:m], points[m:]
 

@@ -55,9 +55,30 @@ def test_stereo_eyes_differ_but_mono_sees_the_left_image_twice():
         seen.append((x[:m], x[m:], out))
     (l_s, r_s, out_s), (l_m, r_m, out_m) = seen
     assert torch.equal(l_s, left[0]) and torch.equal(r_s, right[0])
-    assert torch.equal(l_m, left[0]) and torch.equal(r_m, left[0])
+    assert x.shape[0] == left.shape[1] and torch.equal(x, left[0])  # mono: the left frames only, encoded once
     assert torch.equal(out_m.points_left, out_m.points_right)
     assert not torch.allclose(out_s.points_left, out_s.points_right)
+
+
+def test_mono_encoding_once_equals_encoding_the_left_image_twice_with_gradients():
+    """The shortcut must not change the ablation: same points and same parameter gradients (train
+    mode, BatchNorm batch statistics) as feeding [left, left] through the shared encoder."""
+    torch.manual_seed(0)
+    model = MSARNN(tiny_model_config("mono")).train()
+    left, _, _ = _inputs(B=4, T=1)
+    left = left[:, 0]
+    pl, pr = model.extract_points(left, torch.zeros_like(left))
+    (pl.square().sum() + 2 * pr.sum()).backward()
+    fast = {n: p.grad.clone() for n, p in model.encoder.named_parameters() if p.grad is not None}
+    model.zero_grad()
+    both = model.encoder(torch.cat([left, left]))
+    ref_l, ref_r = both[:4], both[4:]
+    (ref_l.square().sum() + 2 * ref_r.sum()).backward()
+    assert torch.allclose(pl, ref_l, atol=1e-6) and torch.allclose(pr, ref_r, atol=1e-6)
+    names = sorted(fast)
+    g_fast = torch.cat([fast[n].flatten() for n in names])
+    g_ref = torch.cat([dict(model.encoder.named_parameters())[n].grad.flatten() for n in names])
+    assert (g_fast - g_ref).norm() <= 1e-4 * g_ref.norm()  # float summation order only
 
 
 def test_high_level_output_cells_become_the_low_level_cells():
