@@ -1,0 +1,129 @@
+#!/usr/bin/env python3
+"""Print the markdown tables of docs/results.md from sweep run folders (nothing typed by hand).
+
+    .venv/bin/python scripts/results_tables.py --table3 runs/table3 --distance runs/distance --ablations runs/ablations
+
+Every cell is k/n, rate and the 99% Wilson interval of the final stage (stage 1 beside it where the
+paper's Table II gives it), computed by `sim.report.summarize` from the episodes.jsonl records.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sim.report import StageStat, load_episodes, summarize, wilson_interval
+
+TASKS = ("place_coffee", "open_microwave", "take_kettle", "retrieve_clothing")
+DISTURBANCES = ("visual_distractor", "low_light", "unseen_background")
+
+
+def cell(s: StageStat) -> str:
+    return f"{100 * s.rate:.1f}% ({s.k}/{s.n}, {100 * s.lo:.1f}–{100 * s.hi:.1f})"
+
+
+def pooled(stats: list[StageStat]) -> str:
+    k, n = sum(s.k for s in stats), sum(s.n for s in stats)
+    if n == 0:
+        return "–"
+    lo, hi = wilson_interval(k, n)
+    return cell(StageStat("pooled", k, n, k / n, lo, hi))
+
+
+def rows_of(run: Path) -> dict:
+    return {(r.task, r.condition, r.policy): r for r in summarize(load_episodes(run))}
+
+
+def table3(run: Path, policy: str) -> list[str]:
+    rows = rows_of(run)
+    conds = ("nominal",) + DISTURBANCES
+    out = ["| task | no disturbance (50) | visual distractor (30) | low light (30) | unseen background (30) | disturbances pooled |",
+           "|---|---|---|---|---|---|"]
+    allrows, dist = [], []
+    for t in TASKS:
+        cells = []
+        for c in conds:
+            r = rows.get((t, c, policy))
+            cells.append(cell(r.final) if r else "–")
+            if r:
+                allrows.append(r.final)
+                if c != "nominal":
+                    dist.append(r.final)
+        d = [rows[(t, c, policy)].final for c in DISTURBANCES if (t, c, policy) in rows]
+        out.append(f"| {t} | " + " | ".join(cells) + f" | {pooled(d)} |")
+    out.append(f"| **all tasks** | {pooled([rows[(t, 'nominal', policy)].final for t in TASKS if (t, 'nominal', policy) in rows])} | "
+               + " | ".join(pooled([rows[(t, c, policy)].final for t in TASKS if (t, c, policy) in rows]) for c in DISTURBANCES)
+               + f" | {pooled(dist)} |")
+    out.append(f"\nAll {sum(s.n for s in allrows)} episodes pooled (the paper's Table III \"Overall Avg.\"): {pooled(allrows)}")
+    return out
+
+
+def stages_table(run: Path, policies: list[str], condition: str = "nominal") -> list[str]:
+    rows = rows_of(run)
+    out = ["| task | policy | stages (k/n) | final (k/n, 99% CI) | taught / unseen starts | movement (cm) | latency (ms) | clipped / episode |",
+           "|---|---|---|---|---|---|---|---|"]
+    for t in TASKS:
+        for p in policies:
+            r = rows.get((t, condition, p))
+            if not r:
+                continue
+            st = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
+            starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items())
+            mv = f"{100 * r.movement_mean_m:.1f} ± {100 * r.movement_std_m:.1f}" if r.movement_mean_m is not None else "–"
+            lat = f"{r.latency_mean_ms:.1f} ± {r.latency_std_ms:.1f}" if r.latency_mean_ms is not None else "–"
+            out.append(f"| {t} | {p} | {st} | {cell(r.final)} | {starts} | {mv} | {lat} | {r.clipped / r.n:.1f} |")
+    return out
+
+
+def distance_table(run: Path, policy: str) -> list[str]:
+    rows = rows_of(run)
+    out = ["| task | 50 cm (trained) | 100 cm | 150 cm |", "|---|---|---|---|"]
+    for t in TASKS:
+        cells = [cell(rows[(t, c, policy)].final) if (t, c, policy) in rows else "–"
+                 for c in ("nominal", "distance_100", "distance_150")]
+        out.append(f"| {t} | " + " | ".join(cells) + " |")
+    return out
+
+
+def ablation_table(run: Path, tasks: list[str], policies: list[str]) -> list[str]:
+    rows = rows_of(run)
+    conds = sorted({c for (_, c, _) in rows}, key=lambda c: (c != "nominal", c.startswith("distance"), c))
+    out = ["| task | condition | " + " | ".join(policies) + " |", "|---|---|" + "---|" * len(policies)]
+    for t in tasks:
+        for c in conds:
+            if not any((t, c, p) in rows for p in policies):
+                continue
+            out.append(f"| {t} | {c} | " + " | ".join(cell(rows[(t, c, p)].final) if (t, c, p) in rows else "–"
+                                                        for p in policies) + " |")
+    for label, sel in (("nominal, both tasks", lambda c: c == "nominal"),
+                       ("every condition, both tasks", lambda c: True)):
+        out.append(f"| **pooled** | {label} | " + " | ".join(
+            pooled([rows[(t, c, p)].final for t in tasks for c in conds if sel(c) and (t, c, p) in rows])
+            for p in policies) + " |")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--table3", type=Path)
+    ap.add_argument("--distance", type=Path)
+    ap.add_argument("--ablations", type=Path)
+    ap.add_argument("--policy", default="msa")
+    args = ap.parse_args()
+    if args.table3:
+        print("### Table III protocol\n")
+        print("\n".join(table3(args.table3, args.policy)))
+        print("\n### Nominal condition, per stage\n")
+        print("\n".join(stages_table(args.table3, [args.policy])))
+    if args.distance:
+        print("\n### Start distance\n")
+        print("\n".join(distance_table(args.distance, args.policy)))
+    if args.ablations:
+        tasks = [t for t in TASKS if any(k[0] == t for k in rows_of(args.ablations))]
+        print("\n### Ablations\n")
+        print("\n".join(ablation_table(args.ablations, tasks, ["msa", "sa", "mono"])))
+        print("\n### Ablations, nominal, per stage\n")
+        print("\n".join(stages_table(args.ablations, ["msa", "sa", "mono"])))
+
+
+if __name__ == "__main__":
+    main()
