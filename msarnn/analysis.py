@@ -7,8 +7,9 @@
 Each episode trace holds h_motor (T, H): the motor LSTM's hidden state after step t. The PCA is
 fitted per policy on every state of every episode of that policy (the paper plots each model in
 its own PC space). Beside the picture, one number says how well the state encodes where the
-object is, which the paper argues from the picture: a least-squares map from the episode's mean
-PC1/PC2 coordinates over its first `window` steps to the object's lateral offset, fitted on the
+object is relative to the robot, which the paper argues from the picture: a least-squares map from
+the episode's mean PC1/PC2 coordinates over its first `window` steps to the start's lateral offset
+(the robot's start beside the scene, i.e. the object's position as the robot sees it), fitted on the
 taught starts only, then applied to the unseen (centre) starts. Small error on unseen starts is
 the paper's "hidden states of unseen positions lie between those of the left and right positions".
 """
@@ -28,7 +29,7 @@ class EpisodeTrace:
     condition: str
     episode: int
     start_kind: str          # "taught" | "unseen"
-    lateral_offset: float    # m, the object's lateral offset in the scene
+    lateral_offset: float    # m, the robot's lateral start offset (the object's position relative to it)
     success: bool
     h_motor: np.ndarray      # (T, H)
 
@@ -116,7 +117,7 @@ def plot_pca(results: dict[str, PCAResult], path: str | Path, title: str = "") -
         ax.set_xlabel(f"PC1 ({100 * r.explained[0]:.0f} %)")
         ax.set_ylabel(f"PC2 ({100 * r.explained[1]:.0f} %)")
     sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axes[0].tolist(), label="object lateral offset (m)", shrink=0.8)
+    fig.colorbar(sm, ax=axes[0].tolist(), label="start lateral offset (m)", shrink=0.8)
     if title:
         fig.suptitle(title, fontsize=10)
     path = Path(path)
