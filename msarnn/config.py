@@ -68,6 +68,7 @@ class DataConfig:
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
+    base_frame: str = "world"      # base pose as the model sees it: world | start (relative to the episode's first step)
 
 
 @dataclass(frozen=True)
@@ -262,6 +263,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
     need(d.motor_noise >= 0 and d.motor_offset_noise >= 0,
          f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
+    need(d.base_frame in ("world", "start"), f"[data] base_frame {d.base_frame!r} not in ['world', 'start']")
+    need(d.base_frame == "world" or m.motor_dim == 13, "[data] base_frame = 'start' needs model.motor_dim = 13")
     need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
     need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
     need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")

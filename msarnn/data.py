@@ -76,20 +76,53 @@ def to_model_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     return t.movedim(-1, -3).float().div_(255.0)
 
 
+BASE_FRAMES = ("world", "start")
+BASE = slice(9, 12)  # base x, y, yaw in the 13-D motor vector (robot_hal.interface)
+
+
+def to_start_frame(motor: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """(..., 13) motor vectors with the base pose in the world frame → the base pose (x, y, yaw)
+    relative to `origin` = (x0, y0, yaw0), expressed in the origin's frame (what odometry started
+    at the episode's first step reports). Other DoF unchanged."""
+    m = np.array(motor, dtype=np.float64, copy=True)
+    x0, y0, th0 = (float(v) for v in origin)
+    c, s = np.cos(th0), np.sin(th0)
+    dx, dy = m[..., 9] - x0, m[..., 10] - y0
+    m[..., 9], m[..., 10], m[..., 11] = c * dx + s * dy, -s * dx + c * dy, m[..., 11] - th0
+    return m
+
+
+def from_start_frame(motor: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """The inverse of `to_start_frame`."""
+    m = np.array(motor, dtype=np.float64, copy=True)
+    x0, y0, th0 = (float(v) for v in origin)
+    c, s = np.cos(th0), np.sin(th0)
+    xr, yr = m[..., 9].copy(), m[..., 10].copy()
+    m[..., 9], m[..., 10], m[..., 11] = x0 + c * xr - s * yr, y0 + s * xr + c * yr, m[..., 11] + th0
+    return m
+
+
 @dataclass
 class MotorNormalizer:
-    """z-score per DoF: x_n = (x − mean) / std. mean, std: (D,) float32."""
+    """z-score per DoF: x_n = (x − mean) / std. mean, std: (D,) float32.
+
+    `base_frame` says in which frame the model sees the base pose: "world" (as the robot reports
+    it) or "start" (relative to the episode's first observation, as odometry reset at the start
+    would: the start position is then not given away by proprioception, only by the images). It is
+    part of the checkpoint's normalization, so the policy applies the same transform online."""
 
     mean: np.ndarray
     std: np.ndarray
+    base_frame: str = "world"
 
     @classmethod
-    def fit(cls, motors: Sequence[np.ndarray]) -> "MotorNormalizer":
+    def fit(cls, motors: Sequence[np.ndarray], base_frame: str = "world") -> "MotorNormalizer":
+        """Fit on motor sequences already expressed in `base_frame`."""
         if not motors:
             raise ValueError("cannot fit a motor normalizer on zero episodes")
         allm = np.concatenate([np.asarray(m, dtype=np.float64) for m in motors], axis=0)
         return cls(mean=allm.mean(0).astype(np.float32),
-                   std=np.maximum(allm.std(0), STD_FLOOR).astype(np.float32))
+                   std=np.maximum(allm.std(0), STD_FLOOR).astype(np.float32), base_frame=base_frame)
 
     def normalize(self, x):
         if isinstance(x, torch.Tensor):
@@ -102,7 +135,7 @@ class MotorNormalizer:
         return np.asarray(x, dtype=np.float64) * self.std + self.mean
 
     def to_dict(self) -> dict:
-        return {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std]}
+        return {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std], "base_frame": self.base_frame}
 
     @classmethod
     def from_dict(cls, d: dict) -> "MotorNormalizer":
@@ -110,7 +143,11 @@ class MotorNormalizer:
         std = np.asarray(d["std"], dtype=np.float32)
         if mean.shape != std.shape or mean.ndim != 1 or np.any(std <= 0):
             raise ValueError(f"bad motor normalization stats: mean {mean.shape}, std {std.shape} (must be (D,), std > 0)")
-        return cls(mean=mean, std=std)
+        frame = d.get("base_frame", "world")  # checkpoints from before the field: world frame
+        if frame not in BASE_FRAMES or (frame == "start" and mean.shape[0] != 13):
+            raise ValueError(f"bad motor normalization: base_frame {frame!r} not in {list(BASE_FRAMES)} "
+                             f"(\"start\" needs the 13-D motor vector)")
+        return cls(mean=mean, std=std, base_frame=frame)
 
 
 @dataclass

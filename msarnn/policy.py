@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from msarnn.checkpoint import load_checkpoint
-from msarnn.data import MotorNormalizer, resize_images, to_model_images
+from msarnn.data import BASE, MotorNormalizer, from_start_frame, resize_images, to_model_images, to_start_frame
 from msarnn.model import MSARNN
 from robot_hal.loop import PolicyAction
 
@@ -57,6 +57,7 @@ class MSARNNPolicy:
         self.config = model.config
         self.task: str | None = None   # the task of the training data, from the checkpoint (None: unknown)
         self._state = None
+        self._origin = None
         self._t = 0
 
     @classmethod
@@ -84,6 +85,7 @@ class MSARNNPolicy:
 
     def reset(self) -> None:
         self._state = None
+        self._origin = None   # (3,) world base pose at the episode's first step (base_frame "start")
         self._t = 0
 
     def warmup(self, height: int = 128, width: int = 256) -> None:
@@ -111,9 +113,16 @@ class MSARNNPolicy:
         motor = np.asarray(obs.motor, dtype=np.float64)
         if motor.shape != (self.config.motor_dim,):
             raise ValueError(f"obs.motor has shape {motor.shape}; the model expects ({self.config.motor_dim},)")
+        start_frame = self.normalizer.base_frame == "start"
+        if start_frame:  # odometry from the episode's first observation, as in training
+            if self._origin is None:
+                self._origin = motor[BASE].copy()
+            motor = to_start_frame(motor, self._origin)
         m = torch.from_numpy(self.normalizer.normalize(motor))[None].to(self.device)
         out, self._state = self.model.step(left, right, m, self._state)
         target = np.asarray(self.normalizer.denormalize(out.pred_motor[0].float().cpu().numpy()), dtype=np.float64)
+        if start_frame:
+            target = from_start_frame(target, self._origin)
         info = {
             "points_left": out.points_left[0].cpu().numpy().astype(np.float64),
             "points_right": out.points_right[0].cpu().numpy().astype(np.float64),

@@ -34,12 +34,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
 from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, atomic_write_text, config_to_dict,
                            resolve_config, save_config_toml, train_config_from_dict, validate)
-from msarnn.data import MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices
+from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.model import MSARNN
 
@@ -208,7 +209,12 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     t0 = time.perf_counter()
     data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width, log=log)
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
-    normalizer = restored.normalizer if restored is not None else MotorNormalizer.fit([data.motor[i] for i in train_idx])
+    if cfg.data.base_frame == "start":  # the base pose relative to each episode's first step, as online
+        data.motor = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in data.motor]
+    normalizer = (restored.normalizer if restored is not None
+                  else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame))
+    if normalizer.base_frame != cfg.data.base_frame:
+        raise ValueError(f"{run_dir}: the checkpoint's base_frame is {normalizer.base_frame!r}, the config's {cfg.data.base_frame!r}")
     sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
     log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
         f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")

@@ -75,4 +75,5 @@ def test_the_v1_config_reproduces_the_shipped_checkpoints_training_config():
         # fields added after these runs: their recorded absence means the old behaviour
         recorded["model"].setdefault("padding", "zeros")
         recorded["data"].setdefault("motor_offset_noise", 0.0)
+        recorded["data"].setdefault("base_frame", "world")
         assert resolved == recorded, task

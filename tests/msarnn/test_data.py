@@ -130,3 +130,22 @@ def test_motor_noise_perturbs_inputs_only_and_is_reproducible(data):
     assert torch.equal(a.motor_in, b.motor_in)                 # same (seed, step): same noise
     d = (a.motor_in - a.motor)
     assert 0.07 < float(d.std()) < 0.13 and c.motor_in is c.motor
+
+
+def test_start_frame_round_trips_and_puts_the_first_pose_at_the_origin():
+    from msarnn.data import MotorNormalizer, from_start_frame, to_start_frame
+
+    rng = np.random.default_rng(0)
+    motor = rng.normal(size=(20, 13))
+    origin = np.array([0.3, -1.2, 0.7])
+    rel = to_start_frame(motor, origin)
+    assert np.allclose(from_start_frame(rel, origin), motor)
+    assert np.allclose(np.delete(rel, [9, 10, 11], 1), np.delete(motor, [9, 10, 11], 1))
+    first = to_start_frame(np.r_[np.zeros(9), origin, 0.1], origin)
+    assert np.allclose(first[9:12], 0)
+    # a step straight ahead along the start heading is +x in the start frame
+    ahead = np.r_[np.zeros(9), origin + [0.5 * np.cos(0.7), 0.5 * np.sin(0.7), 0], 0]
+    assert np.allclose(to_start_frame(ahead, origin)[9:12], [0.5, 0, 0])
+    assert MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13}).base_frame == "world"
+    with pytest.raises(ValueError, match="base_frame 'odom' not in"):
+        MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13, "base_frame": "odom"})

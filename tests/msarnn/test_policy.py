@@ -71,3 +71,30 @@ def test_mono_policy_ignores_the_right_image(tmp_path):
     assert np.array_equal(a.info["points_left"], a.info["points_right"])
     with pytest.raises(CheckpointError, match="variant 'mono' but variant 'msa' was requested"):
         MSARNNPolicy.from_checkpoint(path, expect_variant="msa", threads=None)
+
+
+def _run(policy, ep, base_shift):
+    policy.reset()
+    out = []
+    for t in range(4):
+        m = ep.motor[t].astype(np.float64).copy()
+        m[9:11] += base_shift
+        out.append(policy.step(_obs(ep.left[t], ep.right[t], m)).target)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("frame", ["world", "start"])
+def test_a_start_frame_policy_is_blind_to_where_the_episode_starts(tmp_path, frame):
+    """base_frame "start": the model sees the base relative to the first step, so shifting every
+    observed base position by (dx, dy) shifts the targets by the same (dx, dy) and changes nothing
+    else; a world-frame policy sees the shift."""
+    torch.manual_seed(0)
+    model = MSARNN(tiny_model_config("msa")).eval()
+    norm = MotorNormalizer(mean=np.zeros(13, np.float32), std=np.full(13, 0.2, np.float32), base_frame=frame)
+    policy = MSARNNPolicy.from_checkpoint(save_checkpoint(tmp_path / "ck", model, norm, step=1), threads=None)
+    assert policy.normalizer.base_frame == frame  # kept in the checkpoint
+    ep = synthetic_episode(1, T=4, H=64, W=128)
+    a, b = _run(policy, ep, np.zeros(2)), _run(policy, ep, np.array([1.0, -2.0]))
+    shifted = np.allclose(b[:, 9:11] - a[:, 9:11], [1.0, -2.0], atol=1e-5) and np.allclose(np.delete(b, [9, 10], 1),
+                                                                                            np.delete(a, [9, 10], 1), atol=1e-5)
+    assert shifted == (frame == "start")
