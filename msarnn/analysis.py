@@ -44,8 +44,10 @@ class PCAResult:
     unseen_span_m: float | None   # the spread of the taught offsets, for scale
 
 
-def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: str | None = None) -> dict[str, list[EpisodeTrace]]:
-    """Episodes with a motor-LSTM trace from the episodes.jsonl of each run folder, by policy name."""
+def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: str | None = None,
+                episodes: int | None = None) -> dict[str, list[EpisodeTrace]]:
+    """Episodes with a motor-LSTM trace from the episodes.jsonl of each run folder, by policy name;
+    `episodes`: only episode indices below it (the same scenes for every policy)."""
     out: dict[str, list[EpisodeTrace]] = {}
     for run in map(Path, run_dirs):
         log = run / "episodes.jsonl"
@@ -54,6 +56,8 @@ def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: 
         for line in log.read_text().splitlines():
             rec = json.loads(line)
             if not rec.get("trace") or (task and rec["task"] != task) or (condition and rec["condition"] != condition):
+                continue
+            if episodes is not None and rec["episode"] >= episodes:
                 continue
             path = Path(rec["trace"])
             if not path.is_absolute() and not path.exists():
@@ -103,7 +107,7 @@ def plot_pca(results: dict[str, PCAResult], path: str | Path, title: str = "") -
     import matplotlib.pyplot as plt
 
     n = len(results)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.0), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 1.0, 4.0), squeeze=False, layout="constrained")
     offs = [e.lateral_offset for r in results.values() for e in r.episodes]
     norm = matplotlib.colors.Normalize(vmin=min(offs), vmax=max(offs))
     cmap = matplotlib.colormaps["coolwarm"]

@@ -159,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--condition", default=None, help="only episodes of this scenario (default: all)")
     p.add_argument("--out", required=True, help="PNG to write")
     p.add_argument("--window", type=int, default=50, help="steps averaged for the offset fit (default 50)")
+    p.add_argument("--episodes", type=int, default=None, help="only episode indices below N (same scenes for every policy)")
     p.set_defaults(func=_cmd_pca)
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
@@ -218,7 +219,7 @@ def _cmd_report(args) -> int:
 def _cmd_pca(args) -> int:
     from msarnn.analysis import load_traces, motor_state_pca, plot_pca, summary_lines
 
-    traces = load_traces(args.runs, task=args.task, condition=args.condition)
+    traces = load_traces(args.runs, task=args.task, condition=args.condition, episodes=args.episodes)
     if not traces:
         raise FileNotFoundError(f"no MSARNN episode traces of task {args.task!r} in {', '.join(args.runs)} "
                                 f"(run the sweep with --traces)")
