@@ -124,12 +124,11 @@ def plot_pca(results: dict[str, PCAResult], path: str | Path, title: str = "") -
     fig.colorbar(sm, ax=axes[0].tolist(), label="start lateral offset (m)", shrink=0.8)
     if title:
         fig.suptitle(title, fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=110)
+    from sim.atomic import atomic_file
+
+    with atomic_file(path) as f:
+        fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def summary_lines(results: dict[str, PCAResult]) -> list[str]:

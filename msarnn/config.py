@@ -22,11 +22,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 import typing
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+
+from sim.atomic import atomic_write_text
 
 VARIANTS = ("msa", "sa", "mono")
 RECIPES = ("paper", "cpu")
@@ -361,22 +361,6 @@ def config_to_toml(cfg: TrainConfig) -> str:
         for k, v in d[name].items():
             lines.append(f"{k} = {_toml_value(v)}")
     return "\n".join(lines) + "\n"
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_config_toml(cfg: TrainConfig, path: str | Path) -> None:

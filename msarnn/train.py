@@ -38,11 +38,12 @@ import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, atomic_write_text, config_to_dict,
+from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, config_to_dict,
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.model import MSARNN
+from sim.atomic import atomic_write_text
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",

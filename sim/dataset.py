@@ -15,13 +15,13 @@ rename), so a killed collection never leaves a half-written episode behind.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from sim.atomic import atomic_file
 
 SCHEMA_VERSION = 1
 ARRAY_KEYS = ("left", "right", "motor", "target", "stages")
@@ -57,25 +57,16 @@ def write_episode(path: str | Path, episode: Episode) -> None:
     meta.setdefault("schema_version", SCHEMA_VERSION)
     _validate_arrays(path, episode.left, episode.right, episode.motor, episode.target, episode.stages, meta)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(
-                f,
-                left=episode.left,
-                right=episode.right,
-                motor=episode.motor.astype(np.float32),
-                target=episode.target.astype(np.float32),
-                stages=episode.stages.astype(bool),
-                meta=np.array(json.dumps(meta, sort_keys=True)),
-            )
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path) as f:
+        np.savez_compressed(
+            f,
+            left=episode.left,
+            right=episode.right,
+            motor=episode.motor.astype(np.float32),
+            target=episode.target.astype(np.float32),
+            stages=episode.stages.astype(bool),
+            meta=np.array(json.dumps(meta, sort_keys=True)),
+        )
 
 
 def read_meta(path: str | Path) -> dict:

@@ -21,12 +21,12 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
-import tempfile
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
+
+from sim.atomic import atomic_write_bytes
 
 EPISODES_FILE = "episodes.jsonl"
 REQUIRED_FIELDS = ("task", "condition", "policy", "episode", "stages")
@@ -301,20 +301,6 @@ def plot_png(rows: list[Row], title: str = "Final-stage success (Wilson 99% CI)"
     return buf.getvalue()
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_report(run_dir: str | Path, title: str | None = None, confidence: float = 0.99) -> list[Row]:
     """Summarize `run_dir/episodes.jsonl` into report.md, report.png and summary.json beside it."""
     run_dir = Path(run_dir)
@@ -322,9 +308,9 @@ def write_report(run_dir: str | Path, title: str | None = None, confidence: floa
     if not rows:
         raise ValueError(f"{run_dir / EPISODES_FILE}: no episodes to report")
     title = title or f"Evaluation report: {run_dir.name}"
-    _atomic_write(run_dir / "report.md", to_markdown(rows, title, confidence).encode("utf-8"))
-    _atomic_write(run_dir / "report.png", plot_png(rows))
+    atomic_write_bytes(run_dir / "report.md", to_markdown(rows, title, confidence).encode("utf-8"))
+    atomic_write_bytes(run_dir / "report.png", plot_png(rows))
     summary = {"confidence": confidence, "rows": [asdict(r) for r in rows],
                "overall": {p: asdict(overall(rows, p, confidence)) for p in dict.fromkeys(r.policy for r in rows)}}
-    _atomic_write(run_dir / "summary.json", (json.dumps(summary, indent=1) + "\n").encode("utf-8"))
+    atomic_write_bytes(run_dir / "summary.json", (json.dumps(summary, indent=1) + "\n").encode("utf-8"))
     return rows

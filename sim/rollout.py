@@ -141,14 +141,8 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
 
 def _write_trace(path: str | Path, arrays: dict[str, np.ndarray], spec: EpisodeSpec) -> None:
     """Atomic .npz write (a killed sweep never leaves a half file that a resume would trust)."""
-    import os
+    from sim.atomic import atomic_file
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    with atomic_file(path) as f:
         np.savez_compressed(f, lateral_offset=np.float64(spec.lateral_offset),
                             start_distance=np.float64(spec.start_distance), **arrays)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
