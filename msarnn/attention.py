@@ -79,10 +79,29 @@ def soft_argmax(maps: torch.Tensor, temperature: float, grid: torch.Tensor | Non
     return weights @ grid
 
 
+def replicate_pad1(x: torch.Tensor) -> torch.Tensor:
+    """Pad (B, C, H, W) by one edge-replicated pixel on every side, with slices and concatenation.
+
+    The same values as F.pad(x, (1, 1, 1, 1), mode="replicate"), built from ops whose backward
+    torch.compile (inductor, CPU) lowers correctly: its replication_pad2d backward asserted on a
+    stride mismatch (torch 2.13), which blocked compiling the training step."""
+    x = torch.cat([x[:, :, :1], x, x[:, :, -1:]], dim=2)
+    return torch.cat([x[:, :, :, :1], x, x[:, :, :, -1:]], dim=3)
+
+
+class _Conv2d(nn.Conv2d):
+    """nn.Conv2d whose "replicate" padding (of 1 pixel) goes through `replicate_pad1`; same parameters."""
+
+    def _conv_forward(self, input, weight, bias):  # noqa: A002 - torch's signature
+        if self.padding_mode == "replicate" and self.padding == (1, 1):
+            return F.conv2d(replicate_pad1(input), weight, bias, self.stride, 0, self.dilation, self.groups)
+        return super()._conv_forward(input, weight, bias)
+
+
 def _conv_stage(c_in: int, c_out: int, stride: int = 1, padding_mode: str = "replicate") -> nn.Sequential:
     """3×3 conv (padding 1, so stride 1 keeps H×W) + BatchNorm2d + ReLU."""
     return nn.Sequential(
-        nn.Conv2d(c_in, c_out, kernel_size=3, stride=stride, padding=1, padding_mode=padding_mode, bias=False),
+        _Conv2d(c_in, c_out, kernel_size=3, stride=stride, padding=1, padding_mode=padding_mode, bias=False),
         nn.BatchNorm2d(c_out),
         nn.ReLU(inplace=True),
     )

@@ -47,7 +47,7 @@ def _cmd_collect(args) -> int:
     from sim.collect import collect
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
-                      start_distance=args.start_distance)
+                      start_distance=args.start_distance, placements=args.placements)
     print(json.dumps(summary, indent=2))
     return 1 if "error" in summary else 0
 
@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (one twin each)")
     p.add_argument("--seed", type=int, default=0, help="collection seed; attempt a uses world seed f(seed, a)")
     p.add_argument("--start-distance", type=float, default=0.5, help="metres behind the working pose (default 0.5)")
+    p.add_argument("--placements", choices=("taught", "fixed"), default="taught",
+                   help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
+                        "fixed = always the nominal place (the layout before 2026-12-15)")
     p.set_defaults(func=_cmd_collect)
 
     p = _sub(sub, "view", "render a dataset episode as a PNG strip or an MP4 (stereo side by side, stage flags)",
@@ -161,6 +164,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", type=int, default=50, help="steps averaged for the offset fit (default 50)")
     p.add_argument("--episodes", type=int, default=None, help="only episode indices below N (same scenes for every policy)")
     p.set_defaults(func=_cmd_pca)
+
+    p = _sub(sub, "look", "does a policy use its cameras? object swap, attention tracking, closed loop from random starts",
+             "msarnn look --policy checkpoints/take_kettle/msa --out runs/look/take_kettle.json")
+    p.add_argument("--policy", required=True, help="an MSARNN checkpoint (folder or .json)")
+    p.add_argument("--pairs", type=int, default=4, help="object-swap pairs (default 4)")
+    p.add_argument("--episodes", type=int, default=10, help="closed-loop episodes from random starts (0: skip; default 10)")
+    p.add_argument("--scenario", default=None, help="closed-loop scenario (default scenarios/<task>/random_start.toml)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0, help="seed of the swap pairs")
+    p.add_argument("--out", default=None, help="also write the full report as JSON here")
+    p.set_defaults(func=_cmd_look)
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
              "msarnn demo --out runs/demo --workers 2")
@@ -227,6 +241,25 @@ def _cmd_pca(args) -> int:
     plot_pca(results, args.out, title=f"{args.task}: motor-LSTM hidden states (PCA)")
     print("\n".join(summary_lines(results)))
     print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_look(args) -> int:
+    from sim.look import format_report, look_check
+
+    for name in ("pairs", "workers"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} {getattr(args, name)}: must be ≥ 1")
+    if args.episodes < 0:
+        raise ValueError(f"--episodes {args.episodes}: must be ≥ 0")
+    report = look_check(args.policy, pairs=args.pairs, closed_loop_episodes=args.episodes, workers=args.workers,
+                        seed=args.seed, scenario=args.scenario, log=lambda s: print(f"[msarnn look] {s}", flush=True))
+    print(format_report(report))
+    if args.out:
+        from sim.atomic import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(report, indent=1))
+        print(f"wrote {args.out}")
     return 0
 
 

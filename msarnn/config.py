@@ -68,7 +68,8 @@ class DataConfig:
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
-    base_frame: str = "world"      # base pose as the model sees it: world | start (relative to the episode's first step)
+    base_frame: str = "start"      # base pose as the model sees it: start (odometry: relative to the episode's
+                                   # first step, the default) | world (the twin's world frame; comparison only)
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,9 @@ class OptimConfig:
     alpha_end: float = 0.1         # ... rising geometrically to this ...
     alpha_ramp_fraction: float = 0.5  # ... at this fraction of `steps`, then held
     smooth_weight: float = 0.1     # weight of the smoothing term inside L_j (paper: 0.1)
+    keypoint_weight: float = 0.0   # TWIN-ONLY aid, 0 = off: weight of L_k, the squared error between the first K
+                                   # attention points of each eye and the image positions of the task's K keypoints
+                                   # (datasets' `keypoints_px`; msarnn.loss). Not the paper's; needs privileged data.
 
 
 @dataclass(frozen=True)
@@ -114,7 +118,7 @@ def paper_recipe() -> TrainConfig:
     return TrainConfig(
         recipe="paper",
         model=ModelConfig(image_height=128, image_width=256),
-        data=DataConfig(val_fraction=0.1, window=0),
+        data=DataConfig(val_fraction=0.1, window=0, base_frame="start"),
         optim=OptimConfig(lr=1e-4, weight_decay=1e-5, batch_size=4, steps=50_000),
         run=RunConfig(device="cuda", checkpoint_every=2000, val_every=1000, log_every=50),
     )
@@ -142,7 +146,7 @@ def cpu_recipe() -> TrainConfig:
         recipe="cpu",
         model=ModelConfig(image_height=32, image_width=64, strides=(1, 2, 2)),
         data=DataConfig(val_fraction=0.1, window=50, brightness=0.2, contrast=0.2, color=0.1, shift_px=0,
-                        motor_noise=0.1, motor_offset_noise=0.1),
+                        motor_noise=0.1, motor_offset_noise=0.1, base_frame="start"),
         optim=OptimConfig(lr=3e-3, weight_decay=1e-5, batch_size=4, steps=2400, lr_schedule="cosine",
                           lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
         run=RunConfig(device="cpu", threads=1, bf16=True, compile=False, checkpoint_every=200,
@@ -273,6 +277,7 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(0 < o.alpha_start and 0 < o.alpha_end, "[optim] alpha_start and alpha_end must be > 0")
     need(0 <= o.alpha_ramp_fraction <= 1, f"[optim] alpha_ramp_fraction must be in [0, 1], got {o.alpha_ramp_fraction}")
     need(o.smooth_weight >= 0, "[optim] smooth_weight must be ≥ 0")
+    need(o.keypoint_weight >= 0 and math.isfinite(o.keypoint_weight), "[optim] keypoint_weight must be a finite number ≥ 0")
     need(r.device in DEVICES, f"[run] device {r.device!r} not in {list(DEVICES)}")
     need(r.threads >= 0, "[run] threads must be ≥ 0")
     for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):

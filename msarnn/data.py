@@ -152,13 +152,16 @@ class MotorNormalizer:
 
 @dataclass
 class EpisodeData:
-    """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32."""
+    """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32;
+    keypoints[e]: (T_e, 2, K, 2) float32 image positions of the task's keypoints (twin-only; NaN where unknown),
+    or None when the dataset has none."""
 
     images: list[torch.Tensor]
     motor: list[np.ndarray]
     names: list[str]
     height: int
     width: int
+    keypoints: list[np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.motor)
@@ -174,7 +177,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
                   log: Callable[[str], None] | None = None, min_length: int = 3) -> EpisodeData:
     """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA)."""
     files = list_episodes(data_dir)
-    images, motor, names = [], [], []
+    images, motor, names, keypoints = [], [], [], []
     for k, path in enumerate(files):
         ep = load_episode(path)
         if ep.length < min_length:
@@ -182,9 +185,16 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
         images.append(episode_to_tensors(ep.left, ep.right, height, width))
         motor.append(ep.motor.astype(np.float32))
         names.append(path.name)
+        keypoints.append(None if ep.keypoints_px is None else ep.keypoints_px.astype(np.float32))
         if log is not None and (k + 1 == len(files) or (k + 1) % 10 == 0):
             log(f"loaded {k + 1}/{len(files)} episodes from {data_dir} (resized to {height}×{width})")
-    return EpisodeData(images=images, motor=motor, names=names, height=height, width=width)
+    have = [kp is not None for kp in keypoints]
+    if any(have) and not all(have):
+        raise DatasetError(f"{data_dir}: {sum(have)} of {len(have)} episodes hold keypoints_px; all or none must")
+    if all(have) and len({kp.shape[2] for kp in keypoints}) > 1:
+        raise DatasetError(f"{data_dir}: episodes hold different numbers of keypoints {sorted({kp.shape[2] for kp in keypoints})}")
+    return EpisodeData(images=images, motor=motor, names=names, height=height, width=width,
+                       keypoints=keypoints if all(have) else None)
 
 
 def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -205,48 +215,64 @@ class Batch:
     motor: torch.Tensor   # (B, T, D) normalized, clean: the targets
     mask: torch.Tensor    # (B, T) bool
     motor_in: torch.Tensor | None = None  # (B, T, D) model input; None means `motor`
+    keypoints: torch.Tensor | None = None  # (B, T, 2, K, 2) keypoint image positions (NaN: unknown), twin-only
 
     def __post_init__(self):
         if self.motor_in is None:
             self.motor_in = self.motor
 
     def to(self, device) -> "Batch":
+        kp = None if self.keypoints is None else self.keypoints.to(device)
         return Batch(self.left.to(device), self.right.to(device), self.motor.to(device), self.mask.to(device),
-                     self.motor_in.to(device))
+                     self.motor_in.to(device), kp)
 
 
-def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig) -> torch.Tensor:
-    """frames (T, 2, 3, H, W) float [0, 1]; one draw for the whole sequence, both eyes."""
+def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
+             keypoints: np.ndarray | None = None) -> tuple[torch.Tensor, np.ndarray | None]:
+    """frames (T, 2, 3, H, W) float [0, 1]; one draw for the whole sequence, both eyes. Keypoints
+    (T, 2, K, 2) (row, col) in [0, 1] move with the image shift."""
     t, e, c, h, w = frames.shape
     if aug.shift_px > 0:
         s = aug.shift_px
         dy, dx = (int(v) for v in rng.integers(-s, s + 1, size=2))
         padded = F.pad(frames.reshape(t * e, c, h, w), (s, s, s, s), mode="replicate")
         frames = padded[:, :, s - dy: s - dy + h, s - dx: s - dx + w].reshape(t, e, c, h, w)
+        if keypoints is not None:
+            keypoints = keypoints + np.array([dy / max(h - 1, 1), dx / max(w - 1, 1)], dtype=np.float32)
     if aug.brightness > 0 or aug.contrast > 0 or aug.color > 0:
         b = rng.uniform(1 - aug.brightness, 1 + aug.brightness)
         k = rng.uniform(1 - aug.contrast, 1 + aug.contrast)
         g = rng.uniform(1 - aug.color, 1 + aug.color, size=3)
         gain = torch.as_tensor(b * g, dtype=frames.dtype).reshape(1, 1, 3, 1, 1)
         frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
-    return frames
+    return frames, keypoints
 
 
-def collate(items: list[tuple[torch.Tensor, np.ndarray]]) -> Batch:
-    """items: (frames (T_i, 2, 3, H, W) float, motor (T_i, D) normalized) → padded Batch."""
-    t_max = max(f.shape[0] for f, _ in items)
-    frames, motors, masks = [], [], []
-    for f, m in items:
+def collate(items: list[tuple]) -> Batch:
+    """items: (frames (T_i, 2, 3, H, W) float, motor (T_i, D) normalized[, keypoints (T_i, 2, K, 2) or None])
+    → padded Batch (keypoints padded with NaN; present only when every item has them)."""
+    t_max = max(it[0].shape[0] for it in items)
+    frames, motors, masks, kps = [], [], [], []
+    for it in items:
+        f, m = it[0], it[1]
+        kp = it[2] if len(it) > 2 else None
         ti = f.shape[0]
         m = torch.as_tensor(m, dtype=torch.float32)
         if ti < t_max:  # repeat the last step; masked out of the loss
             f = torch.cat([f, f[-1:].expand(t_max - ti, *f.shape[1:])], 0)
             m = torch.cat([m, m[-1:].expand(t_max - ti, m.shape[1])], 0)
+        if kp is not None:
+            kp = torch.as_tensor(np.asarray(kp, dtype=np.float32))
+            if ti < t_max:
+                kp = torch.cat([kp, torch.full((t_max - ti, *kp.shape[1:]), float("nan"))], 0)
         frames.append(f)
         motors.append(m)
         masks.append(torch.arange(t_max) < ti)
+        kps.append(kp)
     fr = torch.stack(frames)  # (B, T, 2, 3, H, W)
-    return Batch(left=fr[:, :, 0], right=fr[:, :, 1], motor=torch.stack(motors), mask=torch.stack(masks))
+    keypoints = torch.stack(kps) if all(k is not None for k in kps) else None
+    return Batch(left=fr[:, :, 0], right=fr[:, :, 1], motor=torch.stack(motors), mask=torch.stack(masks),
+                 keypoints=keypoints)
 
 
 class SequenceSampler:
@@ -284,8 +310,9 @@ class SequenceSampler:
             if self.window and t > self.window:
                 start, length = int(rng.integers(0, t - self.window + 1)), self.window
             frames = imgs[start:start + length].float().div_(255.0)
-            frames = _augment(frames, rng, self.aug)
-            items.append((frames, mot[start:start + length]))
+            kp = None if self.data.keypoints is None else self.data.keypoints[e][start:start + length]
+            frames, kp = _augment(frames, rng, self.aug, kp)
+            items.append((frames, mot[start:start + length], kp))
         batch = collate(items)
         if self.aug.motor_noise > 0 or self.aug.motor_offset_noise > 0:
             b, t, d = batch.motor.shape
@@ -304,4 +331,5 @@ def full_sequences(data: EpisodeData, indices: Sequence[int], normalizer: MotorN
     """Un-augmented whole episodes in fixed order, for validation (built lazily, batch by batch)."""
     for s in range(0, len(indices), batch_size):
         chunk = indices[s:s + batch_size]
-        yield collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e])) for e in chunk])
+        yield collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e]),
+                        None if data.keypoints is None else data.keypoints[e]) for e in chunk])

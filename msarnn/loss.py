@@ -14,6 +14,15 @@ P_{t+1} are the points the encoder extracts from the images at t+1 in the same f
 the "temporally bidirectional" loss. No stop-gradient: L_p moves the predictions towards the
 extracted points and the extracted points towards the predictions.
 
+Twin-only aid (optional, `optim.keypoint_weight` w_k > 0; not in the paper): with `keypoints`
+(B, T, 2, K, 2), the image positions of the task's K keypoints in the (left, right) image at t,
+
+    L_k = mean over valid (b, t, eye, k) of |P^eye_t[k] − keypoint^eye_t[k]|²,     L = L_j + α·L_p + w_k·L_k
+
+ties the first K attention points of each eye to the object (valid: finite, inside the frame, step in
+the mask). It is a privileged signal that only the twin provides; a checkpoint trained with it
+records the weight in its config and model card.
+
 Choices: the smoothing term compares consecutive *predictions* (R̂_{t+1} vs R̂_t, so T−2 pairs per
 sequence; R̂_0 does not exist); L_p sums the left and right means (the paper's eq. 8 sums the two
 squared errors under one 1/m); means run over valid steps only.
@@ -36,6 +45,7 @@ class LossTerms:
     smooth: torch.Tensor   # MSE(R̂_{t+1}, R̂_t)
     points: torch.Tensor   # L_p
     joint: torch.Tensor    # L_j = motor + w_s·smooth
+    keypoint: torch.Tensor | None = None  # L_k (twin-only aid), None when not computed
 
 
 def alpha_at(step: int, optim: OptimConfig) -> float:
@@ -56,8 +66,24 @@ def _masked_mean(sq: torch.Tensor, valid: torch.Tensor | None) -> torch.Tensor:
     return (sq * w).sum() / (w.sum() * per_step).clamp_min(1.0)
 
 
+def keypoint_loss(out: SequenceOutput, keypoints: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """L_k (see the module docstring). keypoints (B, T, 2, K, 2), K ≤ N; NaN or off-frame entries are skipped."""
+    k = keypoints.shape[3]
+    n = out.points_left.shape[2]
+    if k > n:
+        raise ValueError(f"{k} keypoints but only N={n} attention points per eye")
+    pts = torch.stack([out.points_left[:, :, :k], out.points_right[:, :, :k]], dim=2)   # (B, T, 2, K, 2)
+    valid = torch.isfinite(keypoints).all(-1) & (keypoints >= 0).all(-1) & (keypoints <= 1).all(-1)  # (B, T, 2, K)
+    if mask is not None:
+        valid = valid & mask[:, :, None, None]
+    target = torch.nan_to_num(keypoints, nan=0.0)
+    sq = ((pts - target) ** 2).sum(-1) * valid
+    return sq.sum() / valid.sum().clamp_min(1)
+
+
 def msarnn_loss(out: SequenceOutput, motor: torch.Tensor, mask: torch.Tensor | None = None,
-                alpha: float = 0.1, smooth_weight: float = 0.1) -> LossTerms:
+                alpha: float = 0.1, smooth_weight: float = 0.1, keypoints: torch.Tensor | None = None,
+                keypoint_weight: float = 0.0) -> LossTerms:
     t = motor.shape[1]
     if t < 2:
         raise ValueError(f"the loss needs at least 2 time steps, got T={t}")
@@ -71,4 +97,10 @@ def msarnn_loss(out: SequenceOutput, motor: torch.Tensor, mask: torch.Tensor | N
     lp = (_masked_mean((out.pred_left[:, :-1] - out.points_left[:, 1:]) ** 2, pair_valid)
           + _masked_mean((out.pred_right[:, :-1] - out.points_right[:, 1:]) ** 2, pair_valid))
     joint = motor_mse + smooth_weight * smooth
-    return LossTerms(total=joint + alpha * lp, motor=motor_mse, smooth=smooth, points=lp, joint=joint)
+    total = joint + alpha * lp
+    lk = None
+    if keypoints is not None:
+        lk = keypoint_loss(out, keypoints, mask)
+        if keypoint_weight > 0:
+            total = total + keypoint_weight * lk
+    return LossTerms(total=total, motor=motor_mse, smooth=smooth, points=lp, joint=joint, keypoint=lk)

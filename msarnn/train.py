@@ -48,7 +48,8 @@ from sim.atomic import atomic_write_text
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints", "run.compile"}
-CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "alpha", "lr", "sec_per_step", "elapsed_s"]
+CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "alpha", "lr", "sec_per_step",
+              "elapsed_s"]
 
 StepCallback = Callable[[int, dict], None]
 
@@ -91,7 +92,7 @@ def build_model(cfg: TrainConfig) -> MSARNN:
 
 
 @torch.no_grad()
-def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device) -> dict:
+def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device, keypoint_weight: float = 0.0) -> dict:
     """Mean loss terms over whole validation sequences (eval mode: BatchNorm running stats)."""
     was_training = model.training
     model.eval()
@@ -100,10 +101,11 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device)
     for batch in batches:
         batch = batch.to(device)
         out, _ = model(batch.left, batch.right, batch.motor)
-        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight)
+        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight, batch.keypoints, keypoint_weight)
         w = float(batch.mask[:, 1:].sum())
-        for k in ("total", "joint", "motor", "smooth", "points"):
-            sums[k] = sums.get(k, 0.0) + w * float(getattr(terms, k))
+        for k in ("total", "joint", "motor", "smooth", "points", "keypoint"):
+            if getattr(terms, k) is not None:
+                sums[k] = sums.get(k, 0.0) + w * float(getattr(terms, k))
         weight += w
     model.train(was_training)
     return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
@@ -216,6 +218,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                   else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame))
     if normalizer.base_frame != cfg.data.base_frame:
         raise ValueError(f"{run_dir}: the checkpoint's base_frame is {normalizer.base_frame!r}, the config's {cfg.data.base_frame!r}")
+    if cfg.optim.keypoint_weight > 0 and data.keypoints is None:
+        raise ConfigError(f"optim.keypoint_weight = {cfg.optim.keypoint_weight} needs keypoints_px in the episodes of "
+                          f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")
     sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
     log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
         f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
@@ -256,7 +261,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             group["lr"] = lr
         batch = sampler.batch(step).to(device)
         out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
-        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight)
+        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight,
+                            batch.keypoints, cfg.optim.keypoint_weight)
         optimizer.zero_grad(set_to_none=True)
         terms.total.backward()
         if cfg.optim.grad_clip > 0:
@@ -269,6 +275,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             raise FloatingPointError(f"step {done}: loss is {loss_value}; lower optim.lr or set optim.grad_clip")
         train_metrics = {"loss": loss_value, "joint": terms.joint.item(), "motor": terms.motor.item(),
                          "smooth": terms.smooth.item(), "points": terms.points.item(), "alpha": alpha, "lr": lr}
+        if terms.keypoint is not None:
+            train_metrics["keypoint"] = terms.keypoint.item()
 
         # Logging, validation, checkpoints.
         if done % cfg.run.log_every == 0 or done == cfg.optim.steps:
@@ -277,10 +285,12 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             losses.add({"step": done, "split": "train", **train_metrics, "sec_per_step": f"{sec:.4f}",
                         "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
             progress.show(done, sec, f"loss {loss_value:.4g} L_j {train_metrics['joint']:.4g} "
-                                     f"L_p {train_metrics['points']:.3g} α {alpha:.2g} lr {lr:.2g}")
+                                     f"L_p {train_metrics['points']:.3g} "
+                                     + (f"L_k {train_metrics['keypoint']:.3g} " if "keypoint" in train_metrics else "")
+                                     + f"α {alpha:.2g} lr {lr:.2g}")
         if val_idx and (done % cfg.run.val_every == 0 or done == cfg.optim.steps):
             val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
-                                   alpha, cfg.optim.smooth_weight, device)
+                                   alpha, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight)
             losses.add({"step": done, "split": "val", **val_metrics, "alpha": alpha, "lr": lr,
                         "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
             log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")

@@ -308,11 +308,7 @@ class PyBulletRobot(RobotInterface):
         s = self._render_settings
         renderer = pybullet.ER_BULLET_HARDWARE_OPENGL if s.renderer == "egl" else pybullet.ER_TINY_RENDERER
         images = []
-        for idx in self._cam_links:
-            st = self.client.getLinkState(self.body_id, idx, computeForwardKinematics=True)
-            eye = np.array(st[4])
-            rot = np.array(self.client.getMatrixFromQuaternion(st[5])).reshape(3, 3)
-            view = self.client.computeViewMatrix(eye, eye + rot[:, 2], -rot[:, 1])  # optical z forward, y down
+        for view in self._camera_views():
             _, _, rgba, _, _ = self.client.getCameraImage(
                 w, h, view, self._projection,
                 lightDirection=s.light_direction, lightColor=s.light_color, lightDistance=s.light_distance,
@@ -326,7 +322,33 @@ class PyBulletRobot(RobotInterface):
             images.append(img)
         return images[0], images[1]
 
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """World points (K, 3) [m] → their image positions (2, K, 2) in the (left, right) cameras, as
+        (row, col) normalized like the attention points (0 top/left edge, 1 bottom/right edge; values
+        outside [0, 1] are outside the frame; NaN behind the camera). Twin-only (privileged geometry)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        hom = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
+        proj = np.array(self._projection, dtype=np.float64).reshape(4, 4).T  # column-major → matrix
+        out = np.full((2, len(pts), 2), np.nan)
+        for e, view in enumerate(self._camera_views()):
+            clip = hom @ (proj @ np.array(view, dtype=np.float64).reshape(4, 4).T).T   # (K, 4)
+            ok = clip[:, 3] > 1e-9
+            ndc = clip[ok, :2] / clip[ok, 3:4]
+            out[e, ok, 0] = (1.0 - ndc[:, 1]) / 2.0
+            out[e, ok, 1] = (ndc[:, 0] + 1.0) / 2.0
+        return out
+
     # ------------------------------------------------------------------ internals
+    def _camera_views(self) -> list:
+        """The (left, right) view matrices (PyBullet's 16-float column-major lists) at the current link poses."""
+        views = []
+        for idx in self._cam_links:
+            st = self.client.getLinkState(self.body_id, idx, computeForwardKinematics=True)
+            eye = np.array(st[4])
+            rot = np.array(self.client.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+            views.append(self.client.computeViewMatrix(eye, eye + rot[:, 2], -rot[:, 1]))  # optical z forward, y down
+        return views
+
     def _set_state(self, q: np.ndarray) -> None:
         for idx, value in zip(self._motor_idx, q):
             self.client.resetJointState(self.body_id, idx, float(value), 0.0)

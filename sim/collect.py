@@ -1,8 +1,12 @@
 """Collect expert demonstrations: `msarnn collect --task TASK --episodes N --out DIR [--workers K] [--seed S]`.
 
 Attempt a = 0, 1, 2, ... runs the task's scripted expert in the nominal visual condition from the
-taught lateral start `TAUGHT_LATERAL[a % 3]` at `start_distance` (0.5 m), with world seed
-`episode_seed(seed, a)`. Successful attempts (final stage reached) are written as
+taught lateral start `TAUGHT_LATERAL[a % 3]` at `start_distance` (0.5 m), with the task's objects at
+the taught placement `TAUGHT_PLACEMENT[(a // 3) % 3]` (a lateral offset, independent of the start:
+3 starts × 3 placements, so 54 episodes are 6 of each pair, each with the task's own jitter on
+top), with world seed `episode_seed(seed, a)`. `placements="fixed"` keeps every object at its
+nominal place (the layout of datasets collected before 2026-12-15). Each episode also records the
+image positions of the task's keypoints (`keypoints_px`, twin-only) at every observation. Successful attempts (final stage reached) are written as
 `DIR/episode_{a:06d}.npz` (sim.dataset, atomic); every attempt — kept or not — is appended to
 `DIR/attempts.jsonl` (flushed) so failures are counted and reported. The dataset is the N
 successful attempts with the smallest indices, whatever the number of workers, so the same seed
@@ -27,9 +31,34 @@ import numpy as np
 
 from sim.dataset import SCHEMA_VERSION, Episode, episode_path, list_episodes, write_episode
 from sim.progress import Progress
-from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TaskConfig
+from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
 
 HORIZON = 150
+PLACEMENTS = ("taught", "fixed")
+
+
+def attempt_layout(attempt: int, placements: str = "taught") -> tuple[float, float]:
+    """(lateral start offset, lateral object offset) [m] of attempt `attempt`: 3 starts × 3 placements."""
+    if placements not in PLACEMENTS:
+        raise ValueError(f"placements {placements!r}: allowed {list(PLACEMENTS)}")
+    n = len(TAUGHT_LATERAL)
+    lateral = TAUGHT_LATERAL[attempt % n]
+    placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)] if placements == "taught" else 0.0
+    return lateral, placement
+
+
+class _KeypointRecorder:
+    """Wraps a policy: records the task keypoints' image positions at every observation it is given."""
+
+    def __init__(self, policy, world) -> None:
+        self.policy, self.world, self.rows = policy, world, []
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def step(self, obs):
+        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
+        return self.policy.step(obs)
 ATTEMPTS_FILE = "attempts.jsonl"
 SETTINGS_FILE = "collect.json"
 
@@ -60,14 +89,15 @@ class AttemptResult:
 
 
 def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance: float = 0.5,
-                horizon: int = HORIZON) -> AttemptResult:
+                horizon: int = HORIZON, placements: str = "taught") -> AttemptResult:
     """Run one expert attempt (rendering on); write its episode file when it succeeds."""
     from sim.episode import run_task_episode
     from sim.world import World, WorldConfig
 
     t0 = time.perf_counter()
     wseed = episode_seed(seed, attempt)
-    cfg = TaskConfig(start_distance=start_distance, lateral_offset=TAUGHT_LATERAL[attempt % len(TAUGHT_LATERAL)])
+    lateral, placement = attempt_layout(attempt, placements)
+    cfg = TaskConfig(start_distance=start_distance, lateral_offset=lateral, object_offset=(0.0, placement))
     lefts, rights, motors, targets, stages = [], [], [], [], []
 
     def record(t, obs, action, res, flags):
@@ -78,7 +108,8 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
         stages.append(flags)
 
     with World(WorldConfig(task=task, seed=wseed, task_config=cfg)) as world:
-        ep = run_task_episode(world, world.task.make_expert(), horizon, on_step=record)
+        expert = _KeypointRecorder(world.task.make_expert(), world)
+        ep = run_task_episode(world, expert, horizon, on_step=record)
         settings = world.task.settings()
     if ep.success:
         meta = {
@@ -96,7 +127,8 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
         }
         write_episode(
             episode_path(out_dir, attempt),
-            Episode(np.stack(lefts), np.stack(rights), np.stack(motors), np.stack(targets), np.stack(stages), meta),
+            Episode(np.stack(lefts), np.stack(rights), np.stack(motors), np.stack(targets), np.stack(stages), meta,
+                    keypoints_px=np.stack(expert.rows).astype(np.float32)),
         )
     return AttemptResult(attempt, wseed, ep.success, ep.stages(), ep.log.n_clipped, ep.log.n_refused,
                          time.perf_counter() - t0)
@@ -119,7 +151,8 @@ def _recorded(out: Path) -> dict[int, bool]:
 
 
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
-            start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False) -> dict:
+            start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
+            placements: str = "taught") -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict."""
     if task not in TASK_REGISTRY:
         raise ValueError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
@@ -127,7 +160,10 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise ValueError(f"--episodes {episodes}: must be >= 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON}
+    if placements not in PLACEMENTS:
+        raise ValueError(f"--placements {placements!r}: allowed {list(PLACEMENTS)}")
+    settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON,
+                "placements": placements}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
         old = json.loads(sfile.read_text())
@@ -152,7 +188,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             # keep the pool busy while recorded + running attempts might still fall short of `episodes`
             while len(running) < max(1, workers) and successes() + len(running) < episodes and next_attempt < max_attempts:
                 if next_attempt not in done:
-                    fut = pool.submit(run_attempt, task, next_attempt, seed, str(out), start_distance)
+                    fut = pool.submit(run_attempt, task, next_attempt, seed, str(out), start_distance, HORIZON, placements)
                     running[fut] = next_attempt
                 next_attempt += 1
             if not running:

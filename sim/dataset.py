@@ -8,6 +8,10 @@ Written by `msarnn collect` (`sim.collect`), read by training (`msarnn.data`). S
     stages        (T, K) bool          task stage flags after step t, K = len(meta["stage_names"])
     meta          0-d str array        JSON: schema_version, package_version, task, seed, stage_names,
                                        control_rate_hz, task_settings, success, ...
+  optional (twin-only, privileged; absent in datasets from real robots):
+    keypoints_px  (T, 2, K, 2) float32 image positions of the task's K keypoints (sim.tasks: Task.keypoints)
+                                       in the (left, right) image at step t, (row, col) normalized like
+                                       attention points; NaN where behind the camera
 
 Files are named `episode_XXXXXX.npz` by episode index. Writes are atomic (temporary file, fsync,
 rename), so a killed collection never leaves a half-written episode behind.
@@ -25,6 +29,7 @@ from sim.atomic import atomic_file
 
 SCHEMA_VERSION = 1
 ARRAY_KEYS = ("left", "right", "motor", "target", "stages")
+OPTIONAL_KEYS = ("keypoints_px",)
 REQUIRED_META = ("schema_version", "package_version", "task", "seed", "stage_names", "control_rate_hz")
 
 
@@ -40,6 +45,7 @@ class Episode:
     target: np.ndarray
     stages: np.ndarray
     meta: dict
+    keypoints_px: np.ndarray | None = None  # (T, 2, K, 2) float32, twin-only
 
     @property
     def length(self) -> int:
@@ -56,6 +62,10 @@ def write_episode(path: str | Path, episode: Episode) -> None:
     meta = dict(episode.meta)
     meta.setdefault("schema_version", SCHEMA_VERSION)
     _validate_arrays(path, episode.left, episode.right, episode.motor, episode.target, episode.stages, meta)
+    extra = {}
+    if episode.keypoints_px is not None:
+        _validate_keypoints(path, episode.keypoints_px, episode.length)
+        extra["keypoints_px"] = np.asarray(episode.keypoints_px, dtype=np.float32)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path) as f:
         np.savez_compressed(
@@ -66,6 +76,7 @@ def write_episode(path: str | Path, episode: Episode) -> None:
             target=episode.target.astype(np.float32),
             stages=episode.stages.astype(bool),
             meta=np.array(json.dumps(meta, sort_keys=True)),
+            **extra,
         )
 
 
@@ -96,6 +107,7 @@ def load_episode(path: str | Path) -> Episode:
             if missing:
                 raise DatasetError(f"{path}: missing entries {missing}; schema v{SCHEMA_VERSION} needs {list(ARRAY_KEYS) + ['meta']}")
             arrays = {k: z[k] for k in ARRAY_KEYS}
+            keypoints = z["keypoints_px"] if "keypoints_px" in z.files else None
             meta = json.loads(str(z["meta"]))
     except DatasetError:
         raise
@@ -104,7 +116,9 @@ def load_episode(path: str | Path) -> Episode:
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as e:
         raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
     _validate_arrays(path, arrays["left"], arrays["right"], arrays["motor"], arrays["target"], arrays["stages"], meta)
-    return Episode(meta=meta, **arrays)
+    if keypoints is not None:
+        _validate_keypoints(path, keypoints, arrays["motor"].shape[0])
+    return Episode(meta=meta, keypoints_px=keypoints, **arrays)
 
 
 def list_episodes(data_dir: str | Path) -> list[Path]:
@@ -146,3 +160,11 @@ def _validate_arrays(path: Path, left, right, motor, target, stages, meta: dict)
     k = len(meta["stage_names"])
     if stages.shape != (T, k):
         raise DatasetError(f"{path}: 'stages' must be (T={T}, K={k}) for stage_names {meta['stage_names']}, got {stages.shape}")
+
+
+def _validate_keypoints(path: Path, kp, length: int) -> None:
+    kp = np.asarray(kp)
+    if kp.ndim != 4 or kp.shape[0] != length or kp.shape[1] != 2 or kp.shape[3] != 2 or kp.dtype.kind != "f":
+        raise DatasetError(f"{path}: 'keypoints_px' must be (T={length}, 2, K, 2) float, got {kp.shape} {kp.dtype}")
+    if np.any(np.isinf(kp)):
+        raise DatasetError(f"{path}: 'keypoints_px' holds infinite values (NaN marks 'behind the camera')")

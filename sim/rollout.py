@@ -122,6 +122,8 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         "start_distance": spec.start_distance,
         "lateral_offset": spec.lateral_offset,
         "start_kind": spec.start_kind,
+        "placement": spec.placement,
+        "placement_kind": spec.placement_kind,
         "horizon": spec.horizon,
         "stages": ep.stages(),
         "success": ep.success,

@@ -34,6 +34,13 @@ Start positions: `start.lateral = "taught"` cycles through the taught lateral of
 (`UNSEEN_LATERAL`), and `"taught+unseen"` makes every `unseen_every`-th episode (index % n == n - 1)
 an unseen start and the others taught ones (n = 3: 20 taught + 10 unseen in 30 episodes, as in the
 paper's distance study); a number or range gives a free lateral offset (`start_kind = "range"`).
+
+Object placements: `target.placement` places the task's objects at a lateral offset from their
+nominal place, independent of the start: `"taught"` cycles through `TAUGHT_PLACEMENT` once every
+three episodes (so with taught starts, nine episodes cover the 3 × 3 grid the demonstrations use),
+`"unseen"` through `UNSEEN_PLACEMENT`, `"taught+unseen"` makes every `unseen_every`-th block of three
+an unseen placement, and a number or range gives a free offset (m). Drawn from its own stream
+(k = 6), so adding it changes no other draw. Default 0.0: the nominal place.
 """
 from __future__ import annotations
 
@@ -53,7 +60,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from sim.tasks import TASK_NAMES, TAUGHT_LATERAL, UNSEEN_LATERAL
+from sim.tasks import TASK_NAMES, TAUGHT_LATERAL, TAUGHT_PLACEMENT, UNSEEN_LATERAL, UNSEEN_PLACEMENT
 
 TASKS: tuple[str, ...] = tuple(TASK_NAMES)
 SHAPES = ("box", "cylinder", "sphere")
@@ -70,7 +77,7 @@ SCENARIO_KEYS: dict[str, tuple[str, ...]] = {
     "": ("extends", "name", "label", "description", "task", "episodes", "seed", "horizon",
          "start", "target", "lighting", "distractors", "background", "camera"),
     "start": ("distance", "lateral", "lateral_jitter", "unseen_every"),
-    "target": ("position_jitter", "yaw_jitter", "size_scale"),
+    "target": ("position_jitter", "yaw_jitter", "size_scale", "placement"),
     "lighting": ("intensity", "colour", "direction", "shadows"),
     "distractors[]": ("count", "shape", "size", "colour", "region", "clearance", "motion", "speed",
                       "amplitude", "probability"),
@@ -83,7 +90,7 @@ SWEEP_KEYS: dict[str, tuple[str, ...]] = {
     "": ("name", "description", "scenarios", "policies", "episodes"),
     "policies[]": ("name", "path") + TASKS,
 }
-_STREAM = {"start": 1, "target": 2, "lighting": 3, "background": 4, "camera": 5, "distractors": 100}
+_STREAM = {"start": 1, "target": 2, "lighting": 3, "background": 4, "camera": 5, "placement": 6, "distractors": 100}
 
 
 class ScenarioError(ValueError):
@@ -133,6 +140,9 @@ class TargetConfig:
     position_jitter: Range = Range(0.03, 0.03)  # m, half-width (the task draws the offset)
     yaw_jitter: Range = Range(0.2, 0.2)         # rad, half-width
     size_scale: Range = Range(1.0, 1.0)
+    placement: str = "range"                      # "taught" | "unseen" | "taught+unseen" | "range"
+    placement_range: Range = Range(0.0, 0.0)      # m, lateral object offset when placement == "range"
+    unseen_every: int = 3
 
 
 @dataclass(frozen=True)
@@ -247,11 +257,13 @@ class EpisodeSpec:
     distractors: tuple[DistractorSpec, ...] = ()
     background: BackgroundSpec = BackgroundSpec()
     camera_noise_std: float = 0.0
+    placement: float = 0.0        # m, lateral offset of the task's objects from their nominal place
+    placement_kind: str = "range"  # "taught" | "unseen" | "range"
 
-    def task_config_kwargs(self) -> dict[str, float]:
+    def task_config_kwargs(self) -> dict[str, Any]:
         return {"start_distance": self.start_distance, "lateral_offset": self.lateral_offset,
                 "position_jitter": self.position_jitter, "yaw_jitter": self.yaw_jitter,
-                "size_scale": self.size_scale}
+                "size_scale": self.size_scale, "object_offset": (0.0, self.placement)}
 
     def to_dict(self) -> dict[str, Any]:
         return _jsonable(asdict(self))
@@ -356,12 +368,18 @@ class Scenario:
             texture_seed=int(rb.integers(0, 2**31 - 1)), distance=bc.distance.sample(rb),
             width=bc.width.sample(rb), height=bc.height.sample(rb))
         noise = self.camera.noise_std.sample(stream("camera"))
+        tg = self.target
+        placement = tg.placement_range.sample(stream("placement"))
+        pkind, pindex = _start_slot(tg.placement, tg.unseen_every, i // len(TAUGHT_LATERAL))
+        if pkind != "range":
+            placement = (TAUGHT_PLACEMENT if pkind == "taught" else UNSEEN_PLACEMENT)[pindex]
         return EpisodeSpec(
             scenario=self.name, label=self.label, task=self.task, episode=i, seed=task_seed,
             horizon=self.horizon, start_distance=distance, lateral_offset=lateral, start_kind=kind,
             start_index=index, position_jitter=pj, yaw_jitter=yj, size_scale=ss,
             lighting=LightingSpec(intensity=intensity, colour=colour, direction=direction, shadows=lc.shadows),
-            distractors=tuple(distractors), background=background, camera_noise_std=noise)
+            distractors=tuple(distractors), background=background, camera_noise_std=noise,
+            placement=float(placement), placement_kind=pkind)
 
 
 def _start_slot(mode: str, every: int, i: int) -> tuple[str, int]:
@@ -561,20 +579,21 @@ def _string(src: _Src, key: str, v: Any) -> str:
     return v
 
 
-def _parse_start(src: _Src, t: dict) -> StartConfig:
-    lateral = t.get("lateral", "taught")
-    lat_range = None
-    if isinstance(lateral, str):
-        _choice(src, "start.lateral", lateral, LATERAL_MODES)
-    elif _isnum(lateral) or isinstance(lateral, list):
+def _mode_or_range(src: _Src, key: str, v: Any, limit: float) -> tuple[str, Range | None]:
+    """One of LATERAL_MODES, or a value / range within ±limit m → ("range", Range)."""
+    if isinstance(v, str):
+        return _choice(src, key, v, LATERAL_MODES), None
+    if _isnum(v) or isinstance(v, list):
         try:
-            lat_range = _knob(src, "start.lateral", lateral, -0.5, 0.5, " m")
+            return "range", _knob(src, key, v, -limit, limit, " m")
         except ScenarioError as e:
-            raise src.error("start.lateral", f"{e.message}; or one of {', '.join(map(repr, LATERAL_MODES))}") from None
-        lateral = "range"
-    else:
-        raise src.error("start.lateral", f"{_show(lateral)} is not allowed; allowed: "
-                        f"{', '.join(map(repr, LATERAL_MODES))}, a number or a range [lo, hi] within -0.5..0.5 m")
+            raise src.error(key, f"{e.message}; or one of {', '.join(map(repr, LATERAL_MODES))}") from None
+    raise src.error(key, f"{_show(v)} is not allowed; allowed: {', '.join(map(repr, LATERAL_MODES))}, "
+                         f"a number or a range [lo, hi] within -{limit}..{limit} m")
+
+
+def _parse_start(src: _Src, t: dict) -> StartConfig:
+    lateral, lat_range = _mode_or_range(src, "start.lateral", t.get("lateral", "taught"), 0.5)
     return StartConfig(
         distance=_knob(src, "start.distance", t.get("distance", 0.5), 0.5, 1.5, " m"),
         lateral=lateral, lateral_range=lat_range,
@@ -616,10 +635,12 @@ def _parse_scenario(path: Path, raw: dict, prov: dict[str, Path]) -> Scenario:
     name = _string(src, "name", raw.get("name", path.stem))
     start = _parse_start(src, _table(src, "start", raw.get("start", {})))
     tt = _table(src, "target", raw.get("target", {}))
+    placement, placement_range = _mode_or_range(src, "target.placement", tt.get("placement", 0.0), 0.1)
     target = TargetConfig(
         position_jitter=_knob(src, "target.position_jitter", tt.get("position_jitter", 0.03), 0.0, 0.2, " m"),
         yaw_jitter=_knob(src, "target.yaw_jitter", tt.get("yaw_jitter", 0.2), 0.0, math.pi, " rad"),
-        size_scale=_knob(src, "target.size_scale", tt.get("size_scale", 1.0), 0.5, 2.0))
+        size_scale=_knob(src, "target.size_scale", tt.get("size_scale", 1.0), 0.5, 2.0),
+        placement=placement, placement_range=placement_range or Range(0.0, 0.0), unseen_every=start.unseen_every)
     lt = _table(src, "lighting", raw.get("lighting", {}))
     direction = _vec3(src, "lighting.direction", lt.get("direction", [0.4, 0.3, 1.0]), -10.0, 10.0, "[x, y, z]")
     if all(r.lo <= 0.0 <= r.hi for r in direction):

@@ -35,6 +35,11 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Taught lateral start offsets (m), as in the paper's three taught positions, and the unseen ones between them.
 TAUGHT_LATERAL = (-0.15, 0.0, 0.15)
 UNSEEN_LATERAL = (-0.075, 0.075)
+#: Taught lateral placements of the task's objects (m, added to their nominal y), independent of the
+#: start: "multiple taught positions are set at the target object" (paper, section IV). With the start
+#: varying too, neither the start pose nor odometry tells where the object is; only the images do.
+TAUGHT_PLACEMENT = (-0.05, 0.0, 0.05)
+UNSEEN_PLACEMENT = (-0.025, 0.025)
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,7 @@ class TaskConfig:
     position_jitter: m, half-width of the uniform jitter of the target object's (x, y)
     yaw_jitter:      rad, half-width of the uniform jitter of the target object's yaw
     size_scale:      scale of the target object's size (1.0 nominal)
+    object_offset:   (dx, dy) m added to the nominal placement of every task object (before the jitter)
     """
 
     start_distance: float = 0.5
@@ -53,8 +59,13 @@ class TaskConfig:
     position_jitter: float = 0.03
     yaw_jitter: float = 0.2
     size_scale: float = 1.0
+    object_offset: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
+        off = tuple(float(v) for v in self.object_offset)
+        if len(off) != 2 or not all(abs(v) <= 0.15 for v in off):
+            raise ValueError(f"TaskConfig.object_offset={self.object_offset}: allowed (dx, dy), each within ±0.15 m")
+        object.__setattr__(self, "object_offset", off)
         if not 0.0 <= self.start_distance <= 2.0:
             raise ValueError(f"TaskConfig.start_distance={self.start_distance}: allowed 0.0..2.0 m")
         if not 0.1 <= self.size_scale <= 3.0:
@@ -90,6 +101,12 @@ class Task(abc.ABC):
     def make_expert(self) -> "Policy":
         """A scripted expert (robot_hal.loop.Policy) using privileged state and IK."""
 
+    def keypoints(self) -> np.ndarray:
+        """(K, 3) world positions [m] of the points an observer should look at (twin-only, privileged):
+        the target object's part the expert acts on. Recorded with demonstrations (projected into the
+        images) for the attention-tracking check and the optional object-point loss. Default: none."""
+        return np.zeros((0, 3))
+
     def start_pose(self) -> np.ndarray:
         """(13,) the robot's start pose: home arm, base at (-start_distance, lateral_offset, 0)."""
         from robot_hal.urdf_spec import HOME_POSE
@@ -102,7 +119,9 @@ class Task(abc.ABC):
 
     def settings(self) -> dict:
         """JSON-serialisable description of this episode's task settings (saved with datasets and results)."""
-        return {"task": self.name, **self.config.__dict__}
+        d = {"task": self.name, **self.config.__dict__}
+        d["object_offset"] = list(self.config.object_offset)
+        return d
 
 
 TASK_REGISTRY: dict[str, type[Task]] = {}

@@ -56,7 +56,9 @@ class OpenMicrowave(Task):
         c, cfg, table = self.client, self.config, self.world.table
         jx, jy = self.rng.uniform(-cfg.position_jitter, cfg.position_jitter, size=2)
         yaw = float(self.rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter))
-        pos = [table.center[0] + NOMINAL_OFFSET[0] + jx, table.center[1] + NOMINAL_OFFSET[1] + jy, table.center[2]]
+        ox, oy = cfg.object_offset
+        pos = [table.center[0] + NOMINAL_OFFSET[0] + ox + jx, table.center[1] + NOMINAL_OFFSET[1] + oy + jy,
+               table.center[2]]
         self.body_id = c.loadURDF(
             str(MICROWAVE_URDF), basePosition=pos, baseOrientation=c.getQuaternionFromEuler([0, 0, yaw]),
             globalScaling=cfg.size_scale,
@@ -72,6 +74,10 @@ class OpenMicrowave(Task):
         robot = self.world.robot
         self._finger_links = (robot.link_index("r_finger_l_link"), robot.link_index("r_finger_r_link"))
         self._scale = float(cfg.size_scale)
+
+    def keypoints(self) -> np.ndarray:
+        """(1, 3): the centre of the handle bar (it moves with the door), world frame."""
+        return self.handle_frame()[0][None, :]
 
     # ------------------------------------------------------------------ privileged state
     def door_angle(self) -> float:

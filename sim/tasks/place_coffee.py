@@ -78,8 +78,9 @@ class PlaceCoffee(Task):
         top = self.world.table.center[2]
         self.scale = float(cfg.size_scale)
         j = cfg.position_jitter
-        cup_xy = np.array(CUP_XY) + rng.uniform(-j, j, size=2)
-        coaster_xy = np.array(COASTER_XY) + rng.uniform(-j, j, size=2)
+        off = np.array(cfg.object_offset)
+        cup_xy = np.array(CUP_XY) + off + rng.uniform(-j, j, size=2)
+        coaster_xy = np.array(COASTER_XY) + off + rng.uniform(-j, j, size=2)
         cup_yaw = CUP_YAW + float(rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter))
         self.coaster_id = c.loadURDF(str(COASTER_URDF), [*coaster_xy, top + COASTER_THICKNESS / 2], [0, 0, 0, 1])
         quat = pybullet.getQuaternionFromEuler([0, 0, cup_yaw])
@@ -87,6 +88,12 @@ class PlaceCoffee(Task):
                                  globalScaling=self.scale)
         self.assist = GraspAssist(self.world.robot, [(self.cup_id, -1)]).install()
         self.initial = {"cup_xy": cup_xy.copy(), "coaster_xy": coaster_xy.copy(), "cup_yaw": cup_yaw}
+
+    def keypoints(self) -> np.ndarray:
+        """(2, 3): the cup's centre and the coaster's centre, world frame."""
+        c = self.client
+        return np.array([c.getBasePositionAndOrientation(self.cup_id)[0],
+                         c.getBasePositionAndOrientation(self.coaster_id)[0]], dtype=np.float64)
 
     # ------------------------------------------------------------------ stage checks
     def cup_held(self) -> bool:

@@ -247,7 +247,9 @@ class RetrieveClothing(Task):
         s = self._scale = float(cfg.size_scale)
         jx, jy = self.rng.uniform(-cfg.position_jitter, cfg.position_jitter, size=2)
         yaw = float(self.rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter))
-        pos = [table.center[0] + NOMINAL_OFFSET[0] + jx, table.center[1] + NOMINAL_OFFSET[1] + jy, table.center[2]]
+        ox, oy = cfg.object_offset
+        pos = [table.center[0] + NOMINAL_OFFSET[0] + ox + jx, table.center[1] + NOMINAL_OFFSET[1] + oy + jy,
+               table.center[2]]
         self.basket_id = c.loadURDF(str(BASKET_URDF), basePosition=pos,
                                     baseOrientation=c.getQuaternionFromEuler([0, 0, yaw]), globalScaling=s)
         roll, pitch = self.rng.uniform(-CLOTH_TILT, CLOTH_TILT, size=2)
@@ -264,6 +266,10 @@ class RetrieveClothing(Task):
         for _ in range(CLOTH_SETTLE_STEPS):
             c.stepSimulation()
         self.grip = ClothGrip(robot, self.cloth_id, cloth_triangles(CLOTH_GRID), s).install()
+
+    def keypoints(self) -> np.ndarray:
+        """(1, 3): the cloth's centroid (mean of its simulation nodes), world frame."""
+        return self.nodes().mean(axis=0)[None, :]
 
     # ------------------------------------------------------------------ privileged state
     def nodes(self) -> np.ndarray:

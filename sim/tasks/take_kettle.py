@@ -66,7 +66,7 @@ class TakeKettle(Task):
         top = self.world.table.center[2]
         self.scale = float(cfg.size_scale)
         j = cfg.position_jitter
-        xy = np.array(KETTLE_XY) + rng.uniform(-j, j, size=2)
+        xy = np.array(KETTLE_XY) + np.array(cfg.object_offset) + rng.uniform(-j, j, size=2)
         yaw = HANDLE_YAW + float(rng.uniform(-cfg.yaw_jitter, cfg.yaw_jitter))
         z = top + self.scale * BODY_HALF_HEIGHT
         self.kettle_id = c.loadURDF(str(KETTLE_URDF), [*xy, z], pybullet.getQuaternionFromEuler([0, 0, yaw]),
@@ -75,6 +75,11 @@ class TakeKettle(Task):
         self.assist = GraspAssist(self.world.robot, [(self.kettle_id, self.handle_link)]).install()
         self.initial = {"xy": xy.copy(), "yaw": yaw, "z": z}
         self._raised_steps = 0
+
+    def keypoints(self) -> np.ndarray:
+        """(1, 3): the middle of the handle's grip bar, world frame."""
+        kettle = body_pose(self.client, self.kettle_id)
+        return (kettle @ np.array([GRIP_X * self.scale, 0.0, GRIP_Z * self.scale, 1.0]))[None, :3]
 
     # ------------------------------------------------------------------ stage checks
     def handle_held(self) -> bool:

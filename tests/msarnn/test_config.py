@@ -76,4 +76,5 @@ def test_the_v1_config_reproduces_the_shipped_checkpoints_training_config():
         recorded["model"].setdefault("padding", "zeros")
         recorded["data"].setdefault("motor_offset_noise", 0.0)
         recorded["data"].setdefault("base_frame", "world")
+        recorded["optim"].setdefault("keypoint_weight", 0.0)
         assert resolved == recorded, task

@@ -149,3 +149,54 @@ def test_start_frame_round_trips_and_puts_the_first_pose_at_the_origin():
     assert MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13}).base_frame == "world"
     with pytest.raises(ValueError, match="base_frame 'odom' not in"):
         MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13, "base_frame": "odom"})
+
+
+def _with_keypoints(folder, lengths=(12, 9), shift=0.0):
+    from conftest import synthetic_episode
+    from sim.dataset import episode_path, load_episode, write_episode
+
+    for i, T in enumerate(lengths):
+        ep = synthetic_episode(200 + i, T)
+        kp = np.zeros((T, 2, 1, 2), np.float32)
+        kp[..., 0] = np.linspace(0.2, 0.8, T)[:, None, None]
+        kp[..., 1] = 0.5 + shift
+        kp[0, 1, 0] = np.nan                      # behind the camera at t = 0, right eye
+        ep.keypoints_px = kp
+        write_episode(episode_path(folder, i), ep)
+        assert np.array_equal(load_episode(episode_path(folder, i)).keypoints_px, kp, equal_nan=True)
+    return folder
+
+
+def test_keypoints_travel_with_windows_padding_and_shifts(tmp_path):
+    data = load_episodes(_with_keypoints(tmp_path), 8, 16)
+    norm = MotorNormalizer.fit(data.motor)
+    bt = next(full_sequences(data, [0, 1], norm, batch_size=2))
+    assert bt.keypoints.shape == (2, 12, 2, 1, 2)
+    assert torch.isnan(bt.keypoints[1, 9:]).all() and torch.isnan(bt.keypoints[0, 0, 1]).all()
+    s = SequenceSampler(data, [0, 1], norm, batch_size=2, window=5, seed=0)
+    w = s.batch(0).keypoints
+    assert w.shape == (2, 5, 2, 1, 2)
+    shifted = SequenceSampler(data, [0, 1], norm, batch_size=2, window=0, aug=DataConfig(shift_px=2), seed=4).batch(0)
+    plain = SequenceSampler(data, [0, 1], norm, batch_size=2, window=0, seed=4).batch(0)
+    d = (shifted.keypoints - plain.keypoints)[0, 3, 0, 0]
+    assert torch.allclose(d * torch.tensor([7.0, 15.0]), d.mul(torch.tensor([7.0, 15.0])).round(), atol=1e-4)  # whole pixels
+
+
+def test_a_dataset_mixing_episodes_with_and_without_keypoints_is_refused(tmp_path):
+    _with_keypoints(tmp_path, lengths=(12,))
+    from conftest import synthetic_episode
+    from sim.dataset import episode_path, write_episode
+
+    write_episode(episode_path(tmp_path, 5), synthetic_episode(9))
+    with pytest.raises(DatasetError, match="keypoints_px"):
+        load_episodes(tmp_path, 8, 16)
+
+
+def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
+    from conftest import synthetic_episode
+    from sim.dataset import episode_path, write_episode
+
+    ep = synthetic_episode(1)
+    ep.keypoints_px = np.zeros((5, 2, 1, 2), np.float32)   # wrong length
+    with pytest.raises(DatasetError, match="keypoints_px"):
+        write_episode(episode_path(tmp_path, 0), ep)

@@ -84,3 +84,41 @@ def test_with_pytorchs_default_gain_the_t_0001_softmax_is_one_hot_and_blocks_gra
     out, _ = model(frames[None, :, 0], frames[None, :, 1], torch.zeros(1, 6, 13))
     msarnn_loss(out, torch.zeros(1, 6, 13), None, alpha=1.0).total.backward()
     assert model.encoder.key[0].weight.grad.abs().sum() == 0
+
+
+def test_keypoint_term_ties_the_first_points_to_the_keypoints_and_skips_unknown_ones():
+    from msarnn.loss import keypoint_loss
+
+    out, motor = _out(B=2, T=4, N=3)
+    kp = torch.stack([out.points_left[:, :, :2], out.points_right[:, :, :2]], 2).clone()   # (B, T, 2, K=2, 2)
+    assert float(keypoint_loss(out, kp)) == 0.0                     # points exactly on their keypoints
+    kp[..., 0] += 0.1
+    assert np.isclose(float(keypoint_loss(out, kp)), 0.01, rtol=1e-5)
+    kp2 = kp.clone()
+    kp2[0, 1, 0, 0] = float("nan")                                   # unknown (behind the camera)
+    kp2[1, 2, 1, 1] = torch.tensor([1.5, 0.5])                       # outside the frame
+    kp2[0, 1, 0, 0] += 0.0
+    assert np.isclose(float(keypoint_loss(out, kp2)), 0.01, rtol=1e-5)  # the skipped entries do not count
+    terms = msarnn_loss(out, motor, None, keypoints=kp, keypoint_weight=2.0)
+    base = msarnn_loss(out, motor, None)
+    assert torch.isclose(terms.total, base.total + 2.0 * terms.keypoint)
+    assert torch.isclose(msarnn_loss(out, motor, None, keypoints=kp).total, base.total)   # weight 0: logged only
+    try:
+        keypoint_loss(out, torch.zeros(2, 4, 2, 4, 2))
+    except ValueError as e:
+        assert "N=3" in str(e)
+    else:
+        raise AssertionError("more keypoints than attention points must be refused")
+
+
+def test_keypoint_gradients_reach_the_encoder():
+    from msarnn.loss import keypoint_loss
+
+    torch.manual_seed(0)
+    model = MSARNN(tiny_model_config())
+    ep = synthetic_episode(1, T=4)
+    frames = episode_to_tensors(ep.left, ep.right, 16, 32).float().div(255)[None]
+    out, _ = model(frames[:, :, 0], frames[:, :, 1], torch.zeros(1, 4, 13))
+    keypoint_loss(out, torch.full((1, 4, 2, 1, 2), 0.5)).backward()
+    grad = model.encoder.stages[0][0].weight.grad
+    assert grad is not None and float(grad.abs().sum()) > 0
