@@ -82,6 +82,19 @@ def _cmd_check_data(args) -> int:
     return 1 if problems else 0
 
 
+def _int_at_least(lo: int):
+    """argparse type: an integer ≥ lo (argparse reports anything else as a one-line usage error)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{v} is not allowed; must be ≥ {lo}")
+        return v
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="msarnn", description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n")[1],
@@ -168,10 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "look", "does a policy use its cameras? object swap, attention tracking, closed loop from random starts",
              "msarnn look --policy checkpoints/take_kettle/msa --out runs/look/take_kettle.json")
     p.add_argument("--policy", required=True, help="an MSARNN checkpoint (folder or .json)")
-    p.add_argument("--pairs", type=int, default=4, help="object-swap pairs (default 4)")
-    p.add_argument("--episodes", type=int, default=10, help="closed-loop episodes from random starts (0: skip; default 10)")
+    p.add_argument("--pairs", type=_int_at_least(1), default=4, help="object-swap pairs (default 4)")
+    p.add_argument("--episodes", type=_int_at_least(0), default=10,
+                   help="closed-loop episodes from random starts (0: skip; default 10)")
     p.add_argument("--scenario", default=None, help="closed-loop scenario (default scenarios/<task>/random_start.toml)")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=_int_at_least(1), default=2)
     p.add_argument("--seed", type=int, default=0, help="seed of the swap pairs")
     p.add_argument("--out", default=None, help="also write the full report as JSON here")
     p.set_defaults(func=_cmd_look)
@@ -247,11 +261,6 @@ def _cmd_pca(args) -> int:
 def _cmd_look(args) -> int:
     from sim.look import format_report, look_check
 
-    for name in ("pairs", "workers"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} {getattr(args, name)}: must be ≥ 1")
-    if args.episodes < 0:
-        raise ValueError(f"--episodes {args.episodes}: must be ≥ 0")
     report = look_check(args.policy, pairs=args.pairs, closed_loop_episodes=args.episodes, workers=args.workers,
                         seed=args.seed, scenario=args.scenario, log=lambda s: print(f"[msarnn look] {s}", flush=True))
     print(format_report(report))

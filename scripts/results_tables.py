@@ -2,6 +2,8 @@
 """Print the markdown tables of docs/results.md from sweep run folders (nothing typed by hand).
 
     .venv/bin/python scripts/results_tables.py --table3 runs/table3 --distance runs/distance --ablations runs/ablations
+    .venv/bin/python scripts/results_tables.py --look runs/look/*.json          # `msarnn look --out` reports
+    .venv/bin/python scripts/results_tables.py --curve runs/curve              # success against training time
 
 Every cell is k/n, rate and the 99% Wilson interval of the final stage (stage 1 beside it where the
 paper's Table II gives it), computed by `sim.report.summarize` from the episodes.jsonl records.
@@ -102,13 +104,61 @@ def ablation_table(run: Path, tasks: list[str], policies: list[str]) -> list[str
     return out
 
 
+def look_table(files: list[Path]) -> list[str]:
+    """One row per `msarnn look --out` report: the object swap, tracking and closed-loop figures."""
+    import json
+
+    out = ["| checkpoint | task | verdict | swap ratio | direction | t=0 point / object shift (px) | tracking error (px) | "
+           "tracking col. corr. | random starts (k/n, 99% CI) |", "|---|---|---|---|---|---|---|---|---|"]
+    for f in files:
+        r = json.loads(Path(f).read_text())
+        s, c = r["summary"], r.get("closed_loop")
+        cl = (f"{c['k']}/{c['n']} ({100 * c['wilson99'][0]:.0f}–{100 * c['wilson99'][1]:.0f}%)" if c else "–")
+        out.append(f"| `{Path(r['checkpoint']).as_posix().split('/work/main/')[-1]}` | {r['task']} | {s['verdict']} | "
+                   f"{s['ratio_median']:.3f} | {s['direction_median']:+.2f} | {s['t0_point_shift_px_median']:.2f} / "
+                   f"{s['t0_keypoint_shift_px_median']:.1f} | {s['tracking_px_error_median']:.1f} | "
+                   f"{s['tracking_corr_col_median']:+.2f} | {cl} |")
+    return out
+
+
+def curve_table(run: Path) -> list[str]:
+    """Success against training steps: one policy per checkpoint step (policy names `step_XXXXXXXX`),
+    with the training minutes read from the run's losses.csv when the record names the run."""
+    import csv
+    import json
+
+    rows = summarize(load_episodes(run))
+    minutes = {}
+    meta = run / "curve.json"
+    if meta.exists():
+        info = json.loads(meta.read_text())
+        with open(Path(info["run"]) / "losses.csv", newline="") as f:
+            for r in csv.DictReader(f):
+                if r["split"] == "train" and r["elapsed_s"]:
+                    minutes[int(r["step"])] = float(r["elapsed_s"]) / 60
+    out = ["| checkpoint step | training minutes | condition | final stage (k/n, 99% CI) |", "|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r.policy, r.condition)):
+        step = int(r.policy.split("_")[-1]) if r.policy.split("_")[-1].isdigit() else None
+        mins = f"{minutes[step]:.0f}" if step in minutes else "–"
+        out.append(f"| {step if step is not None else r.policy} | {mins} | {r.condition} | {cell(r.final)} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--table3", type=Path)
     ap.add_argument("--distance", type=Path)
     ap.add_argument("--ablations", type=Path)
+    ap.add_argument("--look", type=Path, nargs="+")
+    ap.add_argument("--curve", type=Path)
     ap.add_argument("--policy", default="msa")
     args = ap.parse_args()
+    if args.look:
+        print("### Does it look (`msarnn look`)\n")
+        print("\n".join(look_table(args.look)))
+    if args.curve:
+        print("\n### Learning curve\n")
+        print("\n".join(curve_table(args.curve)))
     if args.table3:
         print("### Table III protocol\n")
         print("\n".join(table3(args.table3, args.policy)))

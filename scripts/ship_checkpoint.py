@@ -45,11 +45,24 @@ def main() -> None:
     wall = float(train[-1]["elapsed_s"]) if train else float("nan")
     config = (run / "config.toml").read_text()
     aug = (meta.get("train_config") or {}).get("data") or {}
+    optim = (meta.get("train_config") or {}).get("optim") or {}
+    data = meta.get("data") or {}
+    n_eps = len(data.get("train_episodes", [])) + len(data.get("val_episodes", [])) or 54
+    collect_json = Path(data.get("dir", "")) / "collect.json"
+    placements = json.loads(collect_json.read_text()).get("placements", "fixed") if collect_json.exists() else "fixed"
+    layout = ("the 3 taught starts crossed with the 3 taught object placements (6 each), each with the task's jitter"
+              if placements == "taught" else "taught starts only, objects at their nominal place")
+    kw = float(optim.get("keypoint_weight", 0.0))
+    kp_line = (f"- **Twin-only aid**: the keypoint term L_k (weight {kw:g}) tied the first attention points of each eye to\n"
+               f"  the task's keypoints in the images (privileged twin data, `keypoints_px`; not the paper's loss, and not\n"
+               f"  available from a real robot's demonstrations).\n" if kw > 0 else "")
     card = f"""# MSARNN ({variant}) — {task}
 
 - **Checkpoint**: `{src.name}` of run `{run}` (step {meta.get('step')}), copied without optimizer state.
-- **Data**: 54 scripted-expert demonstrations of `{task}` (`msarnn collect --task {task} --episodes 54 --seed 0`),
-  nominal condition, taught starts only; 10% of episodes held out for validation.
+- **Data**: {n_eps} scripted-expert demonstrations of `{task}` (`msarnn collect --task {task} --episodes {n_eps} --seed 0`),
+  nominal condition, {layout}; 10% of episodes held out for validation.
+- **Base frame**: `{aug.get('base_frame', 'world')}` ({'odometry: the base pose relative to the episode start' if aug.get('base_frame') == 'start' else 'the twin world frame'}).
+{kp_line}
 - **Training**: {len(train) and train[-1]['step']} steps, {wall / 60:.1f} min wall time on the 2-core development CPU
   (shared with other jobs), seed {meta.get('train_config', {}).get('run', {}).get('seed', 'see config')}.
 - **Final validation**: {('loss %.4g, motor MSE %.4g, L_p %.4g' % (float(val[-1]['loss']), float(val[-1]['motor']), float(val[-1]['points']))) if val else 'n/a'}

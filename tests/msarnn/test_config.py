@@ -63,18 +63,16 @@ def test_shipped_config_files_resolve():
         assert resolve_config(config_file=root / name) == recipe
 
 
-def test_the_v1_config_reproduces_the_shipped_checkpoints_training_config():
-    """configs/train_cpu_v1.toml is the recipe the shipped take_kettle / place_coffee models
-    were trained with; it must stay equal to what their checkpoint.json recorded."""
+def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
+    """configs/train_cpu_look.toml with `--steps 1000` is what every shipped checkpoint was trained
+    with (the ablations with their --variant); it must stay equal to what their checkpoint.json recorded."""
     import json
     from pathlib import Path
     root = Path(__file__).resolve().parents[2]
-    resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_v1.toml"))
-    for task in ("take_kettle", "place_coffee"):
-        recorded = json.loads((root / "checkpoints" / task / "msa" / "checkpoint.json").read_text())["train_config"]
-        # fields added after these runs: their recorded absence means the old behaviour
-        recorded["model"].setdefault("padding", "zeros")
-        recorded["data"].setdefault("motor_offset_noise", 0.0)
-        recorded["data"].setdefault("base_frame", "world")
-        recorded["optim"].setdefault("keypoint_weight", 0.0)
-        assert resolved == recorded, task
+    shipped = sorted((root / "checkpoints").glob("*/*/checkpoint.json"))
+    assert len(shipped) >= 4
+    for path in shipped:
+        recorded = json.loads(path.read_text())["train_config"]
+        resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_look.toml",
+                                                 {"optim.steps": 1000, "model.variant": recorded["model"]["variant"]}))
+        assert resolved == recorded, path
