@@ -15,7 +15,6 @@ the paper's "hidden states of unseen positions lie between those of the left and
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,30 +47,63 @@ def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: 
                 episodes: int | None = None) -> dict[str, list[EpisodeTrace]]:
     """Episodes with a motor-LSTM trace from the episodes.jsonl of each run folder, by policy name;
     `episodes`: only episode indices below it (the same scenes for every policy)."""
+    from sim.report import ReportError, load_episodes
+
     out: dict[str, list[EpisodeTrace]] = {}
     for run in map(Path, run_dirs):
         log = run / "episodes.jsonl"
         if not log.exists():
             raise FileNotFoundError(f"{log}: no episodes.jsonl (run `msarnn sweep ... --traces --out {run}` first)")
-        for line in log.read_text().splitlines():
-            rec = json.loads(line)
+        for no, rec in enumerate(load_episodes(log), start=1):  # validated records (sim.report)
             if not rec.get("trace") or (task and rec["task"] != task) or (condition and rec["condition"] != condition):
                 continue
             if episodes is not None and rec["episode"] >= episodes:
                 continue
+            for k in ("start_kind", "lateral_offset", "success"):
+                if rec.get(k) is None:
+                    raise ReportError(f"{log}: record {no} (episode {rec['episode']}): field {k!r} is missing; "
+                                      f"a traced episode needs start_kind, lateral_offset and success")
             path = Path(rec["trace"])
             if not path.is_absolute() and not path.exists():
                 path = run / "traces" / path.name
-            with np.load(path) as z:
-                if "h_motor" not in z.files:
-                    continue  # the expert has no LSTM
-                h = z["h_motor"].astype(np.float64)
+            h = read_trace(path, "h_motor")
+            if h is None:
+                continue  # the expert has no LSTM
             out.setdefault(rec["policy"], []).append(EpisodeTrace(
                 rec["policy"], rec["task"], rec["condition"], int(rec["episode"]), rec["start_kind"],
                 float(rec["lateral_offset"]), bool(rec["success"]), h))
-    for eps in out.values():
+    for name, eps in out.items():
         eps.sort(key=lambda e: (e.task, e.condition, e.episode))
+        sizes = sorted({e.h_motor.shape[1] for e in eps})
+        if len(sizes) > 1:
+            raise ReportError(f"policy {name!r}: its traces have motor-LSTM sizes {sizes}; one policy name must "
+                              f"mean one model (run folders {', '.join(map(str, run_dirs))})")
     return out
+
+
+def read_trace(path: Path, key: str) -> np.ndarray | None:
+    """One (T, H) array of a trace file (sim.rollout), float64; None when the file has no `key`.
+    A missing, truncated or malformed file is a ReportError naming it."""
+    import zipfile
+    import zlib
+
+    from sim.report import ReportError
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if key not in z.files:
+                return None
+            a = z[key]
+    except FileNotFoundError:
+        raise ReportError(f"{path}: trace file not found (written by `msarnn sweep --traces`)") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as e:
+        raise ReportError(f"{path}: unreadable or truncated trace file ({type(e).__name__}: {e})") from None
+    if a.ndim != 2 or a.shape[0] < 1 or a.shape[1] < 1 or a.dtype.kind not in "fiu":
+        raise ReportError(f"{path}: {key!r} must be a (T, H) array of numbers, got {a.shape} {a.dtype}")
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ReportError(f"{path}: {key!r} holds NaN or inf values")
+    return a
 
 
 def motor_state_pca(episodes: list[EpisodeTrace], window: int = 50) -> PCAResult:

@@ -31,14 +31,21 @@ import torch
 from safetensors.torch import load_file, save_file
 from safetensors import safe_open
 
-from msarnn.config import ModelConfig, TrainConfig, config_to_dict, model_config_from_dict
+from msarnn.config import (VARIANTS, ConfigError, ModelConfig, TrainConfig, config_to_dict, model_config_from_dict,
+                           validate)
 from msarnn.data import MotorNormalizer
+from sim.atomic import apply_umask
+from sim.errors import decode_utf8, is_finite_number
 
 CHECKPOINT_FORMAT = 1
 MODEL_FILE = "model.safetensors"
 OPTIM_FILE = "optimizer.safetensors"
 META_FILE = "checkpoint.json"
 STEP_PREFIX = "step_"
+#: checkpoint.json's top-level fields: required ones, then optional ones (a description, not read back)
+REQUIRED_META = ("format", "step", "variant", "image_size", "num_points", "model", "normalization")
+OPTIONAL_META = ("package_version", "torch_version", "hidden", "recipe", "train_config", "metrics", "data", "task",
+                 "point_convention")
 
 
 class CheckpointError(ValueError):
@@ -82,6 +89,7 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
     directory.parent.mkdir(parents=True, exist_ok=True)
     cfg: ModelConfig = model.config
     tmp = Path(tempfile.mkdtemp(prefix=directory.name + ".tmp-", dir=directory.parent))
+    apply_umask(tmp, directory=True)  # mkdtemp makes 0700; a checkpoint is as readable as any file the user writes
     try:
         state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
         save_file(state, str(tmp / MODEL_FILE), metadata={"step": str(step), "variant": cfg.variant})
@@ -194,25 +202,94 @@ class Checkpoint:
         return model.to(device).eval()
 
 
+def read_meta(d: Path) -> tuple[dict, ModelConfig, MotorNormalizer]:
+    """checkpoint.json of folder `d`, validated field by field; CheckpointError names file and field."""
+    f = d / META_FILE
+    try:
+        meta = json.loads(decode_utf8(f.read_bytes(), f, CheckpointError))
+    except OSError as e:
+        raise CheckpointError(f"{f}: unreadable checkpoint description ({e.strerror or e})") from None
+    except (json.JSONDecodeError, RecursionError) as e:
+        raise CheckpointError(f"{f}: not valid JSON ({e})") from None
+    return (meta, *validate_meta(meta, f))
+
+
+def validate_meta(meta, f: Path) -> tuple[ModelConfig, MotorNormalizer]:
+    """Check every top-level field of a checkpoint description; returns its model config and normalizer."""
+    def bad(field: str, msg: str) -> CheckpointError:
+        return CheckpointError(f"{f}: field {field!r}: {msg}")
+
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{f}: expected a JSON object, got {type(meta).__name__}")
+    unknown = sorted(set(meta) - set(REQUIRED_META) - set(OPTIONAL_META))
+    if unknown:
+        raise bad(unknown[0], f"unknown field; allowed: {', '.join(REQUIRED_META + OPTIONAL_META)}")
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise bad(missing[0], f"required field is missing (required: {', '.join(REQUIRED_META)})")
+    if meta["format"] != CHECKPOINT_FORMAT or isinstance(meta["format"], bool):
+        raise bad("format", f"{meta['format']!r}; this version reads format {CHECKPOINT_FORMAT}")
+    step = meta["step"]
+    if not isinstance(step, int) or isinstance(step, bool) or not 0 <= step < 2**63:
+        raise bad("step", f"expected an integer >= 0, got {step!r}")
+    if meta["variant"] not in VARIANTS:
+        raise bad("variant", f"{meta['variant']!r} is not allowed; allowed: {', '.join(VARIANTS)}")
+    for key in ("task", "recipe", "package_version", "torch_version", "point_convention"):
+        if meta.get(key) is not None and not (isinstance(meta[key], str) and meta[key]):
+            raise bad(key, f"expected a non-empty string or null, got {meta[key]!r}")
+    for key in ("hidden", "metrics", "data"):
+        if key in meta and not isinstance(meta[key], dict):
+            raise bad(key, f"expected an object, got {meta[key]!r}")
+    tc = meta.get("train_config")
+    if tc is not None and not (isinstance(tc, dict) and all(isinstance(v, dict) for k, v in tc.items() if k != "recipe")):
+        raise bad("train_config", "expected null or an object of sections {model, data, optim, run}")
+    if tc is not None and not isinstance((tc.get("run") or {}).get("bf16", False), bool):
+        raise bad("train_config.run.bf16", f"expected true/false, got {tc['run']['bf16']!r}")
+    if not isinstance(meta["model"], dict):
+        raise bad("model", f"expected an object of model settings, got {meta['model']!r}")
+    try:
+        model_cfg = validate(TrainConfig(model=model_config_from_dict(meta["model"], str(f))), str(f)).model
+    except ConfigError as e:
+        raise CheckpointError(str(e)) from None
+    if meta["variant"] != model_cfg.variant:
+        raise bad("variant", f"{meta['variant']!r} differs from model.variant {model_cfg.variant!r}")
+    if meta["image_size"] != [model_cfg.image_height, model_cfg.image_width]:
+        raise bad("image_size", f"{meta['image_size']!r} differs from the model's [{model_cfg.image_height}, "
+                                f"{model_cfg.image_width}] (model.image_height, model.image_width)")
+    if meta["num_points"] != model_cfg.num_points or isinstance(meta["num_points"], bool):
+        raise bad("num_points", f"{meta['num_points']!r} differs from model.num_points {model_cfg.num_points}")
+    norm = meta["normalization"]
+    if not isinstance(norm, dict) or norm.get("kind", "zscore") != "zscore":
+        raise bad("normalization", 'expected an object {kind: "zscore", mean: [D numbers], std: [D numbers > 0]}')
+    for key in ("mean", "std"):
+        v = norm.get(key)
+        if not isinstance(v, list) or not all(is_finite_number(x) for x in v):
+            raise bad(f"normalization.{key}", f"expected a list of {model_cfg.motor_dim} finite numbers")
+        if len(v) != model_cfg.motor_dim:
+            raise bad(f"normalization.{key}", f"has {len(v)} values; the model has D = {model_cfg.motor_dim} (model.motor_dim)")
+    try:
+        normalizer = MotorNormalizer.from_dict(norm)
+    except (ValueError, TypeError) as e:
+        raise bad("normalization", str(e)) from None
+    return model_cfg, normalizer
+
+
 def load_checkpoint(path: str | Path, expect_variant: str | None = None) -> Checkpoint:
     """Read a checkpoint (folder, or a run folder's newest). `expect_variant` guards against mix-ups."""
     d = resolve_checkpoint_dir(path)
-    try:
-        meta = json.loads((d / META_FILE).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CheckpointError(f"{d / META_FILE}: unreadable checkpoint description ({e})") from None
-    if meta.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{d}: checkpoint format {meta.get('format')!r}; this version reads format {CHECKPOINT_FORMAT}")
+    meta, model_cfg, normalizer = read_meta(d)
     if expect_variant is not None and meta.get("variant") != expect_variant:
         raise CheckpointError(f"{d}: checkpoint is variant {meta.get('variant')!r} but variant {expect_variant!r} was requested")
+    weights = d / MODEL_FILE
+    if not weights.is_file():
+        raise CheckpointError(f"{weights}: file not found (a checkpoint needs {MODEL_FILE} beside {META_FILE})")
     try:
-        model_cfg = model_config_from_dict(meta["model"], str(d / META_FILE))
-        normalizer = MotorNormalizer.from_dict(meta["normalization"])
-        state = load_file(str(d / MODEL_FILE))
-    except (KeyError, OSError, ValueError) as e:
-        raise CheckpointError(f"{d}: incomplete or corrupt checkpoint ({type(e).__name__}: {e})") from None
-    if normalizer.mean.shape != (model_cfg.motor_dim,):
-        raise CheckpointError(f"{d}: normalization stats have {normalizer.mean.shape[0]} DoF, model has D={model_cfg.motor_dim}")
+        state = load_file(str(weights))
+    except Exception as e:  # safetensors raises its own SafetensorError (not a ValueError) on a cut file
+        raise CheckpointError(f"{weights}: unreadable or truncated weights file ({type(e).__name__}: {e})") from None
+    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(f"{weights}: tensor {bad[0]!r} holds NaN or inf values ({len(bad)} such tensors)")
     return Checkpoint(path=d, meta=meta, model_config=model_cfg, normalizer=normalizer, state_dict=state)
 
 

@@ -11,18 +11,33 @@
 
 Each subcommand's --help shows an example. This module is the only place that wires robot_hal, sim
 and msarnn together; every import is deferred to the subcommand that needs it.
+
+Bad input (a file or an option; docs/bad-input.md): one line on stderr naming the file or option,
+the field and what is allowed, exit status 2, no traceback (`msarnn --debug COMMAND ...` shows it).
+Nothing that exists is deleted or overwritten without `--overwrite`; every command says what it wrote.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+import traceback
 from pathlib import Path
+
+from msarnn.argtypes import count, names, number
+from sim.errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (`PROG: error: MESSAGE (see PROG --help)`, exit status 2)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _sub(subparsers, name: str, help: str, example: str) -> argparse.ArgumentParser:
-    return subparsers.add_parser(
-        name, help=help, description=help, epilog=f"example:\n  {example}",
+    return subparsers.add_parser(  # help is %-formatted by argparse, the description is not
+        name, help=help.replace("%", "%%"), description=help, epilog=f"example:\n  {example}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
 
@@ -49,6 +64,7 @@ def _cmd_collect(args) -> int:
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance)
     print(json.dumps(summary, indent=2))
+    print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0
 
 
@@ -56,15 +72,15 @@ def _cmd_view(args) -> int:
     from sim.dataset import load_episode
     from sim.video import episode_frames, write_mp4, write_strip
 
-    ep = load_episode(args.episode)
     out = Path(args.out or Path(args.episode).with_suffix(".png"))
+    if out.suffix not in (".png", ".mp4"):
+        raise InputError(f"--out {out}: suffix {out.suffix or '(none)'!r} is not allowed; allowed: .png (strip) or .mp4 (video)")
+    check_new_file(out, "--out", args.overwrite)
+    ep = load_episode(args.episode)
     if out.suffix == ".mp4":
         write_mp4(episode_frames(ep), out)
-    elif out.suffix == ".png":
-        write_strip(episode_frames(ep, every=args.every), out, every=1)
     else:
-        print(f"--out {out}: allowed suffixes .png (strip) or .mp4 (video)", file=sys.stderr)
-        return 2
+        write_strip(episode_frames(ep, every=args.every), out, every=1)
     flags = {n: bool(v) for n, v in zip(ep.meta["stage_names"], ep.stages[-1])}
     print(f"{args.episode}: task {ep.meta['task']}, seed {ep.meta['seed']}, {ep.length} steps, final stages {flags}")
     print(f"wrote {out}")
@@ -83,10 +99,11 @@ def _cmd_check_data(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="msarnn", description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n")[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--debug", action="store_true", help="on bad input, show the traceback too")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -99,18 +116,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "collect", "collect scripted-expert demonstrations (one .npz per episode; resumable)",
              "msarnn collect --task place_coffee --episodes 54 --out data/place_coffee --workers 2 --seed 0")
     p.add_argument("--task", required=True, choices=TASK_NAMES)
-    p.add_argument("--episodes", type=int, default=54, help="successful demonstrations to keep (default 54, as in the paper)")
+    p.add_argument("--episodes", type=count(1, 100_000), default=54,
+                   help="successful demonstrations to keep (default 54, as in the paper)")
     p.add_argument("--out", required=True, help="dataset folder (created; re-running resumes)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (one twin each)")
-    p.add_argument("--seed", type=int, default=0, help="collection seed; attempt a uses world seed f(seed, a)")
-    p.add_argument("--start-distance", type=float, default=0.5, help="metres behind the working pose (default 0.5)")
+    p.add_argument("--workers", type=count(1, 256), default=1, help="parallel worker processes (one twin each)")
+    p.add_argument("--seed", type=count(0), default=0, help="collection seed; attempt a uses world seed f(seed, a)")
+    p.add_argument("--start-distance", type=number(0.0, 2.0, " m"), default=0.5,
+                   help="metres behind the working pose (default 0.5)")
     p.set_defaults(func=_cmd_collect)
 
     p = _sub(sub, "view", "render a dataset episode as a PNG strip or an MP4 (stereo side by side, stage flags)",
              "msarnn view data/place_coffee/episode_000000.npz --out ep0.mp4")
     p.add_argument("episode")
     p.add_argument("--out", default=None, help=".png (strip) or .mp4; default: beside the episode, .png")
-    p.add_argument("--every", type=int, default=15, help="strip: one frame every N steps")
+    p.add_argument("--every", type=count(1), default=15, help="strip: one frame every N steps")
+    p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
     p.set_defaults(func=_cmd_view)
 
     p = _sub(sub, "check-data", "validate every episode file of a dataset folder", "msarnn check-data data/place_coffee")
@@ -125,11 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
              "msarnn eval --policy checkpoints/place_coffee/msa --scenario scenarios/place_coffee/nominal.toml --episodes 10 --video")
     p.add_argument("--policy", required=True, help='"expert" or a checkpoint (folder or .json)')
     p.add_argument("--scenario", required=True, help="scenario TOML (docs/scenarios.md)")
-    p.add_argument("--episodes", type=int, default=None, help="override the scenario's episode count")
+    p.add_argument("--episodes", type=count(1, 100_000), default=None, help="override the scenario's episode count")
     p.add_argument("--out", default=None, help="run folder (default runs/eval/<task>-<condition>-<policy>)")
     p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=count(1, 256), default=1, help="worker processes (default 1)")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
     p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
     p.set_defaults(func=_cmd_eval)
 
@@ -137,17 +158,18 @@ def build_parser() -> argparse.ArgumentParser:
              "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume")
     p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
     p.add_argument("--out", required=True)
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
     p.add_argument("--resume", action="store_true", help="run only the episodes not yet recorded in --out")
-    p.add_argument("--episodes", type=int, default=None, help="override every scenario's episode count")
-    p.add_argument("--videos", type=int, default=0, help="write MP4s for the first N episodes")
-    p.add_argument("--policies", default=None, metavar="NAME,...",
+    p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
+    p.add_argument("--episodes", type=count(1, 100_000), default=None, help="override every scenario's episode count")
+    p.add_argument("--videos", type=count(0), default=0, help="write MP4s for the first N episodes")
+    p.add_argument("--policies", type=names, default=None, metavar="NAME,...",
                    help="run only these policies of the sweep (comma-separated names)")
     p.add_argument("--traces", action="store_true",
                    help="also write per-step points and motor-LSTM states to OUT/traces/*.npz (for `msarnn pca`)")
     p.set_defaults(func=_cmd_sweep)
 
-    p = _sub(sub, "report", "write report.md (k/n, rate, 99%% Wilson CI per stage), report.png and summary.json",
+    p = _sub(sub, "report", "write report.md (k/n, rate, 99% Wilson CI per stage), report.png and summary.json",
              "msarnn report runs/table3")
     p.add_argument("run", help="a run folder holding episodes.jsonl")
     p.set_defaults(func=_cmd_report)
@@ -158,15 +180,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", required=True)
     p.add_argument("--condition", default=None, help="only episodes of this scenario (default: all)")
     p.add_argument("--out", required=True, help="PNG to write")
-    p.add_argument("--window", type=int, default=50, help="steps averaged for the offset fit (default 50)")
-    p.add_argument("--episodes", type=int, default=None, help="only episode indices below N (same scenes for every policy)")
+    p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
+    p.add_argument("--window", type=count(1), default=50, help="steps averaged for the offset fit (default 50)")
+    p.add_argument("--episodes", type=count(1), default=None,
+                   help="only episode indices below N (same scenes for every policy)")
     p.set_defaults(func=_cmd_pca)
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
              "msarnn demo --out runs/demo --workers 2")
-    p.add_argument("--out", default="runs/demo")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--out", default="runs/demo", help="run folder (default runs/demo)")
+    p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
     p.add_argument("--sweep", default=None, help="sweep file (default: scenarios/sweeps/demo.toml)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier run in --out (other files there are kept)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted demo in --out")
     p.set_defaults(func=_cmd_demo)
     return parser
 
@@ -189,6 +216,7 @@ def _cmd_eval(args) -> int:
     out = Path(args.out or f"runs/eval/{scn.task}-{scn.name}-{name}")
     sweep = Sweep(path=scn.path, name=f"eval {scn.task}/{scn.name}", description="", scenarios=(scn,),
                   policies=(PolicyRef(name=name, path=args.policy),))
+    _prepare_out(out, args, "eval")
     rows = run_sweep(sweep, out, workers=args.workers, resume=args.resume,
                      videos=scn.episodes if args.video else 0, traces=args.traces)
     _print_rows(rows, out)
@@ -199,9 +227,9 @@ def _cmd_eval(args) -> int:
 def _cmd_sweep(args) -> int:
     from sim.sweep import run_sweep
 
-    names = [n.strip() for n in args.policies.split(",") if n.strip()] if args.policies else None
+    _prepare_out(Path(args.out), args, "sweep")
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
-                     videos=args.videos, policies=names, traces=args.traces)
+                     videos=args.videos, policies=args.policies, traces=args.traces)
     _print_rows(rows, args.out)
     print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
     return 0
@@ -219,6 +247,9 @@ def _cmd_report(args) -> int:
 def _cmd_pca(args) -> int:
     from msarnn.analysis import load_traces, motor_state_pca, plot_pca, summary_lines
 
+    if Path(args.out).suffix != ".png":
+        raise InputError(f"--out {args.out}: suffix {Path(args.out).suffix or '(none)'!r} is not allowed; allowed: .png")
+    check_new_file(Path(args.out), "--out", args.overwrite)
     traces = load_traces(args.runs, task=args.task, condition=args.condition, episodes=args.episodes)
     if not traces:
         raise FileNotFoundError(f"no MSARNN episode traces of task {args.task!r} in {', '.join(args.runs)} "
@@ -231,15 +262,12 @@ def _cmd_pca(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    import shutil
-
     from sim.demo import demo_sweeps
     from sim.sweep import run_sweep
 
     sweeps = demo_sweeps(args.sweep)
     out = Path(args.out)
-    if (out / "episodes.jsonl").exists():  # the demo's own folder: start it afresh each time
-        shutil.rmtree(out)
+    _prepare_out(out, args, "demo")
     for sw in sweeps:
         tasks = sorted({s.task for s in sw.scenarios})
         print(f"msarnn demo: {sw.policies[0].name} on {len(sw.scenarios)} scenarios ({', '.join(tasks)}), "
@@ -248,13 +276,29 @@ def _cmd_demo(args) -> int:
         print("msarnn demo: no shipped MSARNN checkpoint found under checkpoints/; the scripted expert runs alone")
     rows = None
     for i, sw in enumerate(sweeps):  # one folder, one report: later sweeps resume into it
-        rows = run_sweep(sw, out, workers=args.workers, resume=i > 0, videos=1, title="msarnn demo")
+        rows = run_sweep(sw, out, workers=args.workers, resume=args.resume or i > 0, videos=1, title="msarnn demo")
     _print_rows(rows, out)
     videos = sorted((out / "videos").glob("*.mp4"))
     print(f"report: {out / 'report.md'}\nchart:  {out / 'report.png'}")
     for v in videos:
         print(f"video:  {v}")
     return 0
+
+
+def _prepare_out(out: Path, args, command: str) -> None:
+    from sim.runfolder import prepare_run_folder
+
+    removed = prepare_run_folder(out, resume=args.resume, overwrite=args.overwrite)
+    if removed:
+        print(f"msarnn {command}: --overwrite: removed {len(removed)} result files of the earlier run in {out} (others kept)")
+
+
+def check_new_file(path: Path, option: str, overwrite: bool) -> None:
+    """Refuse to replace an existing file unless --overwrite was given."""
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder; allowed: a file name")
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{option} {path} exists; pass --overwrite to replace it, or choose another {option}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -266,19 +310,32 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted; re-run the same command to resume", file=sys.stderr)
         return 130
     except _user_errors() as e:  # bad input: the message names the file, field and allowed values
-        print(f"msarnn {args.command}: error: {e}", file=sys.stderr)
+        if args.debug:
+            traceback.print_exc()
+        print(f"msarnn {args.command}: error: {one_line(e)}", file=sys.stderr)
         return 2
 
 
+def one_line(e: BaseException) -> str:
+    """The error as one line; an OSError as `FILE: REASON`."""
+    if isinstance(e, OSError) and e.strerror:
+        text = f"{e.filename}: {e.strerror}" if e.filename else e.strerror
+    else:
+        text = str(e)
+    return " ".join(text.split()) or type(e).__name__
+
+
 def _user_errors() -> tuple[type[BaseException], ...]:
-    """Errors that mean bad input (not a bug): reported as one line, exit status 2, no traceback."""
+    """Errors that mean bad input (not a bug): reported as one line, exit status 2, no traceback.
+    OSError covers the environment the user gave (a folder that cannot be written, a full disk)."""
     from msarnn.checkpoint import CheckpointError
     from msarnn.config import ConfigError
+    from robot_hal.real_driver import ConfigError as RobotConfigError
     from robot_hal.urdf_spec import UrdfError
     from sim.dataset import DatasetError
     from sim.scenario import ScenarioError
 
-    return (ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError)
+    return (InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError)
 
 
 if __name__ == "__main__":

@@ -176,10 +176,14 @@ def _coerce(value, typ, where: str):
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        if not -2**63 <= value < 2**63:
+            raise ConfigError(f"{where}: {value} is out of range; allowed: a 64-bit integer")
         return value
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not -1e300 < value < 1e300:  # NaN, inf and integers too large for a float
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if typ is str:
         if not isinstance(value, str):
@@ -285,12 +289,11 @@ def load_toml(path: str | Path) -> dict:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
         raise ConfigError("reading TOML configs needs Python ≥ 3.11 (tomllib)") from None
+    from sim.errors import read_text_utf8
+
     path = Path(path)
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: config file not found") from None
+        return tomllib.loads(read_text_utf8(path, ConfigError, "config file"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
 

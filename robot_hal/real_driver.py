@@ -122,8 +122,13 @@ def _read_toml(path: Path, what: str) -> dict:
     if not path.is_file():
         raise ConfigError(f"{what} {path} does not exist")
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
+        text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise ConfigError(f"{what} {path} cannot be read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{what} {path} is not UTF-8 text (byte offset {e.start}); save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{what} {path} is not valid TOML: {e}") from e
 
@@ -147,6 +152,8 @@ def _take(table: dict, schema: dict[str, tuple[Any, Any]], file: Path, prefix: s
             raise ConfigError(
                 f"{file}: key {prefix + key!r} must be a {_type_name(types)}, got {type(value).__name__} {value!r}"
             )
+        if types == _NUM and not -1e300 < value < 1e300:  # NaN, inf, or an integer too large for a float
+            raise ConfigError(f"{file}: key {prefix + key!r} must be a finite number, got {value!r}")
         out[key] = float(value) if types == _NUM else value
     return out
 
@@ -257,8 +264,8 @@ def load_calibration(path: str | Path) -> Calibration:
             raise ConfigError(f"{path}: {key}.T_base_camera must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
     offsets = {}
     for name, value in raw["joint_offsets"].items():
-        if isinstance(value, bool) or not isinstance(value, _NUM):
-            raise ConfigError(f"{path}: key 'joint_offsets.{name}' must be a number, got {type(value).__name__} {value!r}")
+        if isinstance(value, bool) or not isinstance(value, _NUM) or not -1e300 < value < 1e300:
+            raise ConfigError(f"{path}: key 'joint_offsets.{name}' must be a finite number, got {type(value).__name__} {value!r}")
         offsets[name] = float(value)
     return Calibration(left=eyes["left"], right=eyes["right"], joint_offsets=offsets)
 
@@ -266,7 +273,7 @@ def load_calibration(path: str | Path) -> Calibration:
 def _matrix(value: list, shape: tuple[int, int] | None, file: Path, key: str) -> np.ndarray:
     try:
         a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise ConfigError(f"{file}: key {key!r} must be an array of numbers: {e}") from e
     if shape is not None and a.shape != shape:
         raise ConfigError(f"{file}: key {key!r} must have shape {shape}, got {a.shape}")

@@ -6,6 +6,8 @@
 
 The data goes to a temporary file beside the target, is flushed and fsync'ed, then renamed over the
 target (os.replace is atomic on one filesystem); on any error the temporary file is removed.
+The file gets the mode an ordinary `open(path, "w")` would give (0666 less the umask), not the
+0600 of a temporary file.
 """
 from __future__ import annotations
 
@@ -16,12 +18,25 @@ from pathlib import Path
 from typing import IO, Iterator
 
 
+def current_umask() -> int:
+    """The process umask (read by setting it and setting it back; os has no plain getter)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def apply_umask(path: str | Path, directory: bool = False) -> None:
+    """Give `path` the mode a plain open()/mkdir() would: 0666 (file) or 0777 (folder) less the umask."""
+    os.chmod(path, (0o777 if directory else 0o666) & ~current_umask())
+
+
 @contextlib.contextmanager
 def atomic_file(path: str | Path) -> Iterator[IO[bytes]]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~current_umask())
         with os.fdopen(fd, "wb") as f:
             yield f
             f.flush()

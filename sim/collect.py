@@ -8,7 +8,11 @@ taught lateral start `TAUGHT_LATERAL[a % 3]` at `start_distance` (0.5 m), with w
 successful attempts with the smallest indices, whatever the number of workers, so the same seed
 gives the same dataset. A killed collection restarted with the same arguments skips the attempts
 already recorded (files on disk or lines in attempts.jsonl) and continues: nothing is lost and no
-half-written episode remains (writes go to a temporary file first).
+half-written episode remains (writes go to a temporary file first). On a resume every episode file
+already there is validated: one that does not load (truncated, corrupt) is not counted as kept but
+renamed aside to `episode_XXXXXX.npz.bad` (never deleted) and its attempt runs again. A folder of
+another collection (other task, seed or start distance), or one already holding more kept episodes
+than asked for, is refused before anything runs.
 
 As in the paper, demonstrations come from the taught starts and the nominal condition only: visual
 disturbances, unseen starts and longer start distances are for evaluation, never training data.
@@ -18,6 +22,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -25,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.dataset import SCHEMA_VERSION, Episode, episode_path, list_episodes, write_episode
+from sim.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, list_episodes, load_episode, write_episode
+from sim.errors import InputError
 from sim.progress import Progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TaskConfig
 
@@ -102,40 +108,85 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
                          time.perf_counter() - t0)
 
 
-def _recorded(out: Path) -> dict[int, bool]:
-    """Attempt index -> success, from attempts.jsonl and the episode files on disk."""
+def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
+    """Attempt index -> success, from attempts.jsonl and the episode files on disk, and the notes of
+    what was set aside. A success counts only with a valid episode file of `task`; a file that does
+    not load is renamed to *.npz.bad (its attempt runs again); a file of another task is an error."""
     done: dict[int, bool] = {}
+    notes: list[str] = []
     log = out / ATTEMPTS_FILE
     if log.exists():
-        for line in log.read_text().splitlines():
+        for line in log.read_bytes().decode("utf-8", "replace").splitlines():
             try:
                 rec = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by a kill; that attempt simply runs again
+                attempt, success = rec["attempt"], rec["success"]
+            except (json.JSONDecodeError, TypeError, KeyError):  # a line cut by a kill: that attempt runs again
                 continue
-            done[int(rec["attempt"])] = bool(rec["success"])
+            if isinstance(attempt, int) and not isinstance(attempt, bool) and attempt >= 0 and isinstance(success, bool):
+                done[attempt] = success
+    files = {}
     for f in out.glob("episode_*.npz"):
-        done[int(f.stem.split("_")[1])] = True
-    return done
+        index = f.stem.split("_", 1)[1]
+        if index.isdigit():
+            files[int(index)] = f
+    for attempt, f in sorted(files.items()):
+        try:
+            meta = load_episode(f).meta
+        except DatasetError as e:
+            bad = f.with_name(f.name + ".bad")
+            os.replace(f, bad)
+            notes.append(f"set aside {bad.name} ({e}); attempt {attempt} runs again")
+            done.pop(attempt, None)
+            continue
+        if meta.get("task") != task:
+            raise InputError(f"{f}: an episode of task {meta.get('task')!r} in a collection of task {task!r}; "
+                             f"use another --out")
+        done[attempt] = True
+    for attempt in [a for a, ok in done.items() if ok and a not in files]:
+        done.pop(attempt)  # logged as kept but its file is gone: run it again
+    return done, notes
 
 
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict."""
     if task not in TASK_REGISTRY:
-        raise ValueError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
-    if episodes < 1:
-        raise ValueError(f"--episodes {episodes}: must be >= 1")
+        raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise InputError(f"--episodes {episodes!r}: allowed an integer >= 1")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"--workers {workers!r}: allowed an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"--seed {seed!r}: allowed an integer >= 0")
+    try:
+        TaskConfig(start_distance=start_distance)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"--start-distance {start_distance!r}: {e}") from None
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file; allowed: a dataset folder (created when missing)")
     settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
-        old = json.loads(sfile.read_text())
-        if {k: old.get(k) for k in settings} != settings:
-            raise ValueError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
-    else:
+        try:
+            old = json.loads(sfile.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
+        if not isinstance(old, dict) or {k: old.get(k) for k in settings} != settings:
+            raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
+    elif out.is_dir() and any(out.glob("episode_*.npz")):
+        raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
+                         f"use another --out")
+    done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
+    for note in notes:
+        print(f"[collect] {out}: {note}", file=sys.stderr)
+    if sum(done.values()) > episodes:
+        raise InputError(f"{out} already holds {sum(done.values())} kept episodes, more than --episodes {episodes}; "
+                         f"ask for at least that many or use another --out (nothing is deleted)")
+    out.mkdir(parents=True, exist_ok=True)
+    if not sfile.exists():
         sfile.write_text(json.dumps(settings, indent=2))
-    done = _recorded(out)
+    kept_before = {a for a, ok in done.items() if ok}
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
 
     def successes() -> int:
@@ -173,14 +224,17 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         bar.close()
     # the dataset is the `episodes` successful attempts with the smallest indices
     kept = sorted(a for a, ok in done.items() if ok)
-    for extra in kept[episodes:]:
-        episode_path(out, extra).unlink(missing_ok=True)
+    for extra in kept[episodes:]:  # surplus of parallel workers, written by this run (never an earlier file)
+        if extra not in kept_before:
+            episode_path(out, extra).unlink(missing_ok=True)
     kept = kept[:episodes]
     failed = sorted(a for a, ok in done.items() if not ok and (not kept or a < kept[-1]))
     summary = {
         "task": task, "kept": len(kept), "requested": episodes, "failed_attempts": failed,
         "attempts": len(kept) + len(failed), "wall_s": round(time.perf_counter() - t0, 1), "out": str(out),
     }
+    if notes:
+        summary["set_aside"] = notes
     if len(kept) < episodes:
         summary["error"] = f"only {len(kept)} of {episodes} attempts succeeded within {max_attempts} attempts"
     return summary

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,7 +82,7 @@ def read_meta(path: str | Path) -> dict:
         raise
     except FileNotFoundError:
         raise DatasetError(f"{path}: file not found") from None
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, RecursionError) as e:
         raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
     _validate_meta(path, meta)
     return meta
@@ -101,7 +102,7 @@ def load_episode(path: str | Path) -> Episode:
         raise
     except FileNotFoundError:
         raise DatasetError(f"{path}: file not found") from None
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as e:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, RecursionError) as e:
         raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
     _validate_arrays(path, arrays["left"], arrays["right"], arrays["motor"], arrays["target"], arrays["stages"], meta)
     return Episode(meta=meta, **arrays)
@@ -124,10 +125,21 @@ def _validate_meta(path: Path, meta: dict) -> None:
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         raise DatasetError(f"{path}: meta lacks {missing}")
-    if meta["schema_version"] != SCHEMA_VERSION:
+    if meta["schema_version"] != SCHEMA_VERSION or isinstance(meta["schema_version"], bool):
         raise DatasetError(
             f"{path}: schema_version {meta['schema_version']!r}; this version reads schema_version {SCHEMA_VERSION} only"
         )
+    names = meta["stage_names"]
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
+        raise DatasetError(f"{path}: meta field 'stage_names': expected a non-empty list of names, got {names!r}")
+    if not isinstance(meta["task"], str) or not meta["task"]:
+        raise DatasetError(f"{path}: meta field 'task': expected a task name, got {meta['task']!r}")
+    rate = meta["control_rate_hz"]
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < 1e6:
+        raise DatasetError(f"{path}: meta field 'control_rate_hz': expected a number > 0, got {rate!r}")
+    seed = meta["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise DatasetError(f"{path}: meta field 'seed': expected an integer, got {seed!r}")
 
 
 def _validate_arrays(path: Path, left, right, motor, target, stages, meta: dict) -> None:
@@ -138,7 +150,11 @@ def _validate_arrays(path: Path, left, right, motor, target, stages, meta: dict)
     if left.shape != right.shape:
         raise DatasetError(f"{path}: 'left' {left.shape} and 'right' {right.shape} differ")
     T = left.shape[0]
+    if T < 1 or left.shape[1] < 1 or left.shape[2] < 1:
+        raise DatasetError(f"{path}: images must hold at least one step of at least 1×1 pixels, got {left.shape}")
     for name, arr in (("motor", motor), ("target", target)):
+        if arr.dtype.kind not in "fiu":
+            raise DatasetError(f"{path}: '{name}' must be numbers (float32), got dtype {arr.dtype}")
         if arr.shape != (T, 13):
             raise DatasetError(f"{path}: '{name}' must be (T={T}, 13), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
@@ -146,3 +162,5 @@ def _validate_arrays(path: Path, left, right, motor, target, stages, meta: dict)
     k = len(meta["stage_names"])
     if stages.shape != (T, k):
         raise DatasetError(f"{path}: 'stages' must be (T={T}, K={k}) for stage_names {meta['stage_names']}, got {stages.shape}")
+    if stages.dtype != np.bool_:
+        raise DatasetError(f"{path}: 'stages' must be bool, got dtype {stages.dtype}")

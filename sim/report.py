@@ -9,8 +9,9 @@
 docs/scenarios.md: task, condition, policy, episode, seed, stages {name: bool} in stage order,
 movement_distance_m, latency_ms (list or {mean, std, n}) / latency_ms_mean, refused, clipped,
 duration_s, ...). A truncated last line (a run killed mid-write) is ignored with a warning; any other
-malformed line is an error naming the file and line. An episode recorded twice (a resumed run) counts
-once, the later record winning.
+malformed line, and any field of the wrong type (a non-finite number, an episode index that is not
+an integer >= 0, ...), is a `ReportError` naming the file, line and field. An episode recorded twice
+(a resumed run) counts once, the later record winning.
 
 Success of a stage is k/n episodes whose final flag for that stage is true; intervals are Wilson
 score intervals (99% by default, as in the paper's Tables II and III). Movement distance and
@@ -27,9 +28,17 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from sim.atomic import atomic_write_bytes
+from sim.errors import InputError, is_finite_number
 
 EPISODES_FILE = "episodes.jsonl"
 REQUIRED_FIELDS = ("task", "condition", "policy", "episode", "stages")
+OPTIONAL_NUMBERS = ("movement_distance_m", "duration_s", "latency_ms_mean", "start_distance", "lateral_offset",
+                    "arm_distance_rad", "tcp_distance_m")
+OPTIONAL_STRINGS = ("label", "start_kind", "policy_ref", "video", "trace")
+
+
+class ReportError(InputError):
+    """An episode log that cannot be read or holds a malformed record; names the file, line and field."""
 
 
 # ----------------------------------------------------------------------------------------- Wilson
@@ -74,7 +83,19 @@ def load_episodes(run_dir: str | Path) -> list[dict[str, Any]]:
     path = Path(run_dir)
     if path.is_dir():
         path = path / EPISODES_FILE
-    lines = path.read_text(encoding="utf-8").split("\n")
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise ReportError(f"{path}: no such episode log (a run folder holds {EPISODES_FILE})") from None
+    except OSError as e:
+        raise ReportError(f"{path}: cannot read ({e.strerror or e})") from None
+    cut = data.rfind(b"\n") + 1  # complete lines, then an unterminated rest (a kill may cut a character in two)
+    try:
+        text = data[:cut].decode("utf-8") + data[cut:].decode("utf-8", "replace")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ReportError(f"{path}:{line}: not UTF-8 text (byte offset {e.start})") from None
+    lines = text.split("\n")
     complete = lines[-1] == ""  # the file ends with a newline: its last line was fully written
     if complete:
         lines.pop()
@@ -88,21 +109,57 @@ def load_episodes(run_dir: str | Path) -> list[dict[str, Any]]:
             if no == len(lines) and not complete:
                 warnings.warn(f"{path}:{no}: ignoring a truncated last line (a killed run?)", RuntimeWarning, stacklevel=2)
                 break
-            raise ValueError(f"{path}:{no}: not a JSON object: {e}") from None
+            raise ReportError(f"{path}:{no}: not a JSON object: {e}") from None
         _check_record(rec, f"{path}:{no}")
         records.append(rec)
     return records
 
 
 def _check_record(rec: Any, where: str) -> None:
+    """Every field `summarize` (and msarnn.analysis) reads has its type; ReportError names the field."""
     if not isinstance(rec, dict):
-        raise ValueError(f"{where}: expected a JSON object, got {type(rec).__name__}")
+        raise ReportError(f"{where}: expected a JSON object, got {type(rec).__name__}")
     missing = [k for k in REQUIRED_FIELDS if k not in rec]
     if missing:
-        raise ValueError(f"{where}: missing field(s) {', '.join(missing)}; required: {', '.join(REQUIRED_FIELDS)}")
+        raise ReportError(f"{where}: missing field(s) {', '.join(missing)}; required: {', '.join(REQUIRED_FIELDS)}")
+    for k in ("task", "condition", "policy"):
+        if not isinstance(rec[k], str) or not rec[k]:
+            raise ReportError(f"{where}: field {k!r}: expected a non-empty string, got {rec[k]!r}")
+    ep = rec["episode"]
+    if not isinstance(ep, int) or isinstance(ep, bool) or not 0 <= ep < 2**63:
+        raise ReportError(f"{where}: field 'episode': expected an integer >= 0, got {ep!r}")
     st = rec["stages"]
     if not isinstance(st, dict) or not st or not all(isinstance(v, bool) for v in st.values()):
-        raise ValueError(f"{where}: 'stages' must be a non-empty object {{stage name: true/false}} in stage order")
+        raise ReportError(f"{where}: 'stages' must be a non-empty object {{stage name: true/false}} in stage order")
+    for k in OPTIONAL_NUMBERS:
+        if rec.get(k) is not None and not is_finite_number(rec[k]):
+            raise ReportError(f"{where}: field {k!r}: expected a finite number or null, got {rec[k]!r}")
+    for k in OPTIONAL_STRINGS:
+        if rec.get(k) is not None and not isinstance(rec[k], str):
+            raise ReportError(f"{where}: field {k!r}: expected a string or null, got {rec[k]!r}")
+    if rec.get("success") is not None and not isinstance(rec["success"], bool):
+        raise ReportError(f"{where}: field 'success': expected true/false, got {rec['success']!r}")
+    for k in ("refused", "clipped"):
+        v = rec.get(k)
+        ok = v is None or isinstance(v, bool) or (isinstance(v, int) and 0 <= v < 2**63) or isinstance(v, list)
+        if not ok:
+            raise ReportError(f"{where}: field {k!r}: expected a count (integer >= 0), got {v!r}")
+    lat = rec.get("latency_ms")
+    if lat is None:
+        return
+    if isinstance(lat, list):
+        if not all(is_finite_number(x) for x in lat):
+            raise ReportError(f"{where}: field 'latency_ms': expected a list of finite numbers")
+    elif isinstance(lat, dict):
+        if "mean" in lat and not is_finite_number(lat["mean"]):
+            raise ReportError(f"{where}: field 'latency_ms.mean': expected a finite number, got {lat['mean']!r}")
+        if not is_finite_number(lat.get("std", 0.0)) or lat.get("std", 0.0) < 0:
+            raise ReportError(f"{where}: field 'latency_ms.std': expected a finite number >= 0, got {lat.get('std')!r}")
+        n = lat.get("n", 1)
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n < 2**53:
+            raise ReportError(f"{where}: field 'latency_ms.n': expected an integer >= 1, got {n!r}")
+    else:
+        raise ReportError(f"{where}: field 'latency_ms': expected a list of numbers or {{mean, std, n}}, got {lat!r}")
 
 
 # -------------------------------------------------------------------------------------- summaries
@@ -188,7 +245,7 @@ def summarize(records: Iterable[dict[str, Any]], confidence: float = 0.99) -> li
         names = list(recs[0]["stages"])
         for r in recs:
             if list(r["stages"]) != names:
-                raise ValueError(f"{task}/{cond}/{pol} episode {r['episode']}: stages {list(r['stages'])} "
+                raise ReportError(f"{task}/{cond}/{pol} episode {r['episode']}: stages {list(r['stages'])} "
                                  f"differ from {names} of episode {recs[0]['episode']}")
         n = len(recs)
         stages = []
@@ -306,7 +363,7 @@ def write_report(run_dir: str | Path, title: str | None = None, confidence: floa
     run_dir = Path(run_dir)
     rows = summarize(load_episodes(run_dir), confidence)
     if not rows:
-        raise ValueError(f"{run_dir / EPISODES_FILE}: no episodes to report")
+        raise ReportError(f"{run_dir / EPISODES_FILE}: no episodes to report")
     title = title or f"Evaluation report: {run_dir.name}"
     atomic_write_bytes(run_dir / "report.md", to_markdown(rows, title, confidence).encode("utf-8"))
     atomic_write_bytes(run_dir / "report.png", plot_png(rows))

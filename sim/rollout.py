@@ -29,6 +29,7 @@ def resolve_checkpoint(ref: str, base: Path | None = None) -> Path:
     project root, in that order."""
     p = Path(ref)
     candidates = [p] if p.is_absolute() else [Path.cwd() / p, *([base / p] if base else []), PROJECT_ROOT / p]
+    candidates = list(dict.fromkeys(c.resolve() for c in candidates))  # each folder once (cwd may be the root)
     for c in candidates:
         if c.exists():
             return c
@@ -48,9 +49,34 @@ def make_policy(ref: str, world, base: Path | None = None):
         return world.task.make_expert()
     policy = _load_msarnn(str(resolve_checkpoint(ref, base)))
     task = getattr(policy, "task", None)
-    if task not in (None, world.task.name):
+    if task not in (None, world.task.name):  # sim.sweep checks this before any episode (check_policy)
         raise ValueError(f"checkpoint {ref} was trained on task {task!r}; this scenario's task is {world.task.name!r}")
     return policy
+
+
+def checkpoint_task(meta: dict) -> str | None:
+    """The task a checkpoint was trained on (its description's `task`, else `data.task`), or None."""
+    return meta.get("task") or (meta.get("data") or {}).get("task")
+
+
+def check_policy(ref: str, task: str, base: Path | None = None, where: str = "", _cache: dict | None = None) -> None:
+    """Everything an episode of `task` needs from policy `ref`, checked before any episode runs:
+    the checkpoint exists, its description and weights load and fit the model, and it was trained on
+    `task`. Raises FileNotFoundError or msarnn.checkpoint.CheckpointError naming the checkpoint."""
+    if ref == "expert":
+        return
+    from msarnn.checkpoint import CheckpointError, load_checkpoint
+
+    path = resolve_checkpoint(ref, base)
+    cache = {} if _cache is None else _cache
+    if path not in cache:
+        ckpt = load_checkpoint(path)
+        ckpt.build_model()  # the weights fit the architecture the description names
+        cache[path] = checkpoint_task(ckpt.meta)
+    trained = cache[path]
+    if trained is not None and trained != task:
+        raise CheckpointError(f"{path}: checkpoint was trained on task {trained!r}, but {where or 'the scenario'} "
+                              f"is task {task!r}; give this policy a {task} checkpoint")
 
 
 TRACE_KEYS = ("points_left", "points_right", "h_motor")

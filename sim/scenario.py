@@ -53,6 +53,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
+from sim.errors import utf8_problem
 from sim.tasks import TASK_NAMES, TAUGHT_LATERAL, UNSEEN_LATERAL
 
 TASKS: tuple[str, ...] = tuple(TASK_NAMES)
@@ -311,8 +312,8 @@ class Scenario:
         return json.loads(self.resolved_json)
 
     def with_episodes(self, n: int) -> "Scenario":
-        if not isinstance(n, int) or n < 1:
-            raise ValueError(f"episodes must be an integer >= 1, got {n!r}")
+        if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 100_000:
+            raise ScenarioError(self.path, "episodes", f"override {n!r} is not allowed; allowed: an integer in 1..100000")
         return replace(self, episodes=n)
 
     def episode_specs(self) -> list[EpisodeSpec]:
@@ -400,12 +401,17 @@ def _sample_distractors(dc: DistractorConfig, rng: np.random.Generator) -> list[
 # ------------------------------------------------------------------------------ reading and merging
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:  # the message carries "(at line L, column C)"
-        raise ScenarioError(path, None, f"invalid TOML: {e}") from None
+        data = path.read_bytes()
     except OSError as e:
         raise ScenarioError(path, None, f"cannot read: {e.strerror or e}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(path, None, utf8_problem(data, e)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:  # the message carries "(at line L, column C)"
+        raise ScenarioError(path, None, f"invalid TOML: {e}") from None
 
 
 def _close(key: str, allowed: tuple[str, ...]) -> str:

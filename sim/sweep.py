@@ -20,6 +20,7 @@ from pathlib import Path
 
 from sim.progress import Progress
 from sim.report import EPISODES_FILE, load_episodes, write_report
+from sim.errors import InputError
 from sim.scenario import EpisodeSpec, ScenarioError, load_sweep
 
 
@@ -55,6 +56,16 @@ def _run_job(spec_dict: dict, policy_ref: str, policy_name: str, base: str, vide
                                 video_path=video, base=Path(base), trace_path=trace)
 
 
+def check_policies(sweep) -> None:
+    """Load and check every policy checkpoint of the sweep for every scenario it runs (sim.rollout.check_policy)."""
+    from sim.rollout import check_policy
+
+    base, cache = Path(sweep.path).resolve().parent, {}
+    for scenario, policy in sweep.runs():
+        check_policy(policy.for_task(scenario.task), scenario.task, base,
+                     where=f"scenario {scenario.path} (policy {policy.name!r})", _cache=cache)
+
+
 def _key(rec: dict) -> tuple:
     return (rec["task"], rec["condition"], rec["policy"], rec["episode"])
 
@@ -86,6 +97,9 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
         sweep = type(sweep)(path=sweep.path, name=sweep.name, description=sweep.description,
                             scenarios=tuple(s.with_episodes(episodes) for s in sweep.scenarios),
                             policies=sweep.policies, episodes=episodes)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers {workers!r} is not allowed; allowed: an integer >= 1 (or None: the CPU count)")
+    check_policies(sweep)  # every checkpoint of every policy, against its scenarios' tasks, before any episode
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     log_path = out / EPISODES_FILE

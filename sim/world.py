@@ -80,7 +80,11 @@ class World:
         if config.visual is not None:
             from sim.visual import apply_visuals
 
+            # the target's position only where a distractor is placed relative to it (region.frame = "target"),
+            # so scenes without one stay exactly as they were
+            near_target = any(d.frame == "target" for d in config.visual.distractors)
             self.visuals = apply_visuals(c, config.visual, table_frame=self.table, rng=np.random.default_rng([config.seed, 1]),
+                                         target_xy=self.task.target_xy() if near_target else None,
                                          keep_out=self._task_footprints())
             settings = self.visuals.render_settings_kwargs
             if settings:

@@ -70,6 +70,9 @@ class Task(abc.ABC):
     stage_names: ClassVar[tuple[str, ...]]
     #: True for tasks with soft bodies: the World then creates a deformable world before loading anything.
     needs_deformable_world: ClassVar[bool] = False
+    #: The attribute holding the target object's body id (the object the scenario's `target` knobs
+    #: jitter); distractors with `region.frame = "target"` are placed relative to it (`target_xy`).
+    target_body_attr: ClassVar[str] = ""
 
     def __init__(self, world: "World", config: TaskConfig, rng: np.random.Generator) -> None:
         self.world = world
@@ -99,6 +102,15 @@ class Task(abc.ABC):
         q[10] = self.config.lateral_offset
         q[11] = 0.0
         return q
+
+    def target_xy(self) -> tuple[float, float] | None:
+        """The target object's (x, y) [m] in the table frame after build(), or None if the task names none."""
+        if not self.target_body_attr:
+            return None
+        x, y, _ = self.client.getBasePositionAndOrientation(getattr(self, self.target_body_attr))[0]
+        t = self.world.table
+        dx, dy, c, s = x - t.center[0], y - t.center[1], np.cos(t.yaw), np.sin(t.yaw)
+        return (float(c * dx + s * dy), float(-s * dx + c * dy))
 
     def settings(self) -> dict:
         """JSON-serialisable description of this episode's task settings (saved with datasets and results)."""

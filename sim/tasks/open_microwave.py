@@ -51,6 +51,7 @@ HANDLE_HALF_LENGTH = 0.08  # m (at size_scale 1), half the bar's length (urdf)
 class OpenMicrowave(Task):
     name = "open_microwave"
     stage_names = ("insert", "pull")
+    target_body_attr = "body_id"
 
     def build(self) -> None:
         c, cfg, table = self.client, self.config, self.world.table

@@ -72,6 +72,7 @@ def tilt_deg(rotation: np.ndarray) -> float:
 class PlaceCoffee(Task):
     name = "place_coffee"
     stage_names = ("coarse", "precise")
+    target_body_attr = "cup_id"
 
     def build(self) -> None:
         c, cfg, rng = self.client, self.config, self.rng

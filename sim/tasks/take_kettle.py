@@ -60,6 +60,7 @@ WORK_X = 0.0
 class TakeKettle(Task):
     name = "take_kettle"
     stage_names = ("grasp", "lift")
+    target_body_attr = "kettle_id"
 
     def build(self) -> None:
         c, cfg, rng = self.client, self.config, self.rng
