@@ -21,6 +21,9 @@ from pathlib import Path
 import numpy as np
 
 
+TRACE_RECORD_FIELDS = ("task", "condition", "policy", "episode")
+
+
 @dataclass(frozen=True)
 class EpisodeTrace:
     policy: str
@@ -54,7 +57,7 @@ def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: 
         log = run / "episodes.jsonl"
         if not log.exists():
             raise FileNotFoundError(f"{log}: no episodes.jsonl (run `msarnn sweep ... --traces --out {run}` first)")
-        for no, rec in enumerate(load_episodes(log), start=1):  # validated records (sim.report)
+        for no, rec in enumerate(load_episodes(log, required=TRACE_RECORD_FIELDS), start=1):  # validated (sim.report)
             if not rec.get("trace") or (task and rec["task"] != task) or (condition and rec["condition"] != condition):
                 continue
             if episodes is not None and rec["episode"] >= episodes:

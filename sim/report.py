@@ -78,8 +78,9 @@ def wilson_interval(k: int, n: int, confidence: float = 0.99) -> tuple[float, fl
 
 
 # ---------------------------------------------------------------------------------------- loading
-def load_episodes(run_dir: str | Path) -> list[dict[str, Any]]:
-    """Read `run_dir/episodes.jsonl` (or the file itself if a file is given)."""
+def load_episodes(run_dir: str | Path, required: tuple[str, ...] = REQUIRED_FIELDS) -> list[dict[str, Any]]:
+    """Read `run_dir/episodes.jsonl` (or the file itself if a file is given); every record must hold
+    the `required` fields, and every field it holds must have its type (ReportError otherwise)."""
     path = Path(run_dir)
     if path.is_dir():
         path = path / EPISODES_FILE
@@ -110,25 +111,25 @@ def load_episodes(run_dir: str | Path) -> list[dict[str, Any]]:
                 warnings.warn(f"{path}:{no}: ignoring a truncated last line (a killed run?)", RuntimeWarning, stacklevel=2)
                 break
             raise ReportError(f"{path}:{no}: not a JSON object: {e}") from None
-        _check_record(rec, f"{path}:{no}")
+        _check_record(rec, f"{path}:{no}", required)
         records.append(rec)
     return records
 
 
-def _check_record(rec: Any, where: str) -> None:
+def _check_record(rec: Any, where: str, required: tuple[str, ...] = REQUIRED_FIELDS) -> None:
     """Every field `summarize` (and msarnn.analysis) reads has its type; ReportError names the field."""
     if not isinstance(rec, dict):
         raise ReportError(f"{where}: expected a JSON object, got {type(rec).__name__}")
-    missing = [k for k in REQUIRED_FIELDS if k not in rec]
+    missing = [k for k in required if k not in rec]
     if missing:
-        raise ReportError(f"{where}: missing field(s) {', '.join(missing)}; required: {', '.join(REQUIRED_FIELDS)}")
+        raise ReportError(f"{where}: missing field(s) {', '.join(missing)}; required: {', '.join(required)}")
     for k in ("task", "condition", "policy"):
-        if not isinstance(rec[k], str) or not rec[k]:
+        if k in rec and (not isinstance(rec[k], str) or not rec[k]):
             raise ReportError(f"{where}: field {k!r}: expected a non-empty string, got {rec[k]!r}")
-    ep = rec["episode"]
+    ep = rec.get("episode", 0)
     if not isinstance(ep, int) or isinstance(ep, bool) or not 0 <= ep < 2**63:
         raise ReportError(f"{where}: field 'episode': expected an integer >= 0, got {ep!r}")
-    st = rec["stages"]
+    st = rec.get("stages", {"": True})
     if not isinstance(st, dict) or not st or not all(isinstance(v, bool) for v in st.values()):
         raise ReportError(f"{where}: 'stages' must be a non-empty object {{stage name: true/false}} in stage order")
     for k in OPTIONAL_NUMBERS:
