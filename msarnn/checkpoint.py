@@ -119,6 +119,8 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
             json.dump(meta, f, indent=2)
             f.flush()
             os.fsync(f.fileno())
+        for f in tmp.iterdir():  # safetensors writes 0600; give every file the mode the umask says
+            apply_umask(f)
         _fsync_dir(tmp)
         if directory.exists():  # re-saving the same step: move the old one aside first
             old = directory.with_name(directory.name + ".old-" + tmp.name[-8:])
@@ -197,6 +199,7 @@ class Checkpoint:
     def build_model(self, device: str | torch.device = "cpu"):
         from msarnn.model import MSARNN
 
+        # the description's sizes are bounded at load (msarnn.config.SIZE_LIMITS), so this cannot ask for terabytes
         model = MSARNN(self.model_config)
         load_weights(model, self)
         return model.to(device).eval()
@@ -296,15 +299,18 @@ def load_checkpoint(path: str | Path, expect_variant: str | None = None) -> Chec
 def load_weights(model: torch.nn.Module, ckpt: Checkpoint) -> None:
     """Load ckpt's weights into `model`; architecture mismatches raise CheckpointError naming both."""
     ckpt.check_model_config(model.config, "the model")
-    own = model.state_dict()
-    missing = sorted(set(own) - set(ckpt.state_dict))
-    extra = sorted(set(ckpt.state_dict) - set(own))
-    shapes = [f"{k}: checkpoint {tuple(ckpt.state_dict[k].shape)} vs model {tuple(v.shape)}"
-              for k, v in own.items() if k in ckpt.state_dict and tuple(ckpt.state_dict[k].shape) != tuple(v.shape)]
-    if missing or extra or shapes:
-        raise CheckpointError(f"{ckpt.path}: weights do not fit the model (missing {missing[:5]}, unexpected {extra[:5]}, "
-                              f"shape mismatches {shapes[:5]})")
+    _check_fit(ckpt.path, {k: tuple(v.shape) for k, v in model.state_dict().items()},
+               {k: tuple(v.shape) for k, v in ckpt.state_dict.items()})
     model.load_state_dict(ckpt.state_dict)
+
+
+def _check_fit(path: Path, own: dict[str, tuple], saved: dict[str, tuple]) -> None:
+    missing = sorted(set(own) - set(saved))
+    extra = sorted(set(saved) - set(own))
+    shapes = [f"{k}: checkpoint {saved[k]} vs model {v}" for k, v in own.items() if k in saved and saved[k] != v]
+    if missing or extra or shapes:
+        raise CheckpointError(f"{path}: weights do not fit the model (missing {missing[:5]}, unexpected {extra[:5]}, "
+                              f"shape mismatches {shapes[:5]})")
 
 
 def load_optimizer_state(ckpt_dir: str | Path, optimizer: torch.optim.Optimizer) -> None:

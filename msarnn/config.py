@@ -281,7 +281,24 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(r.threads >= 0, "[run] threads must be ≥ 0")
     for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):
         need(getattr(r, k) >= 1, f"[run] {k} must be ≥ 1, got {getattr(r, k)}")
+    _check_sizes(cfg, need)
     return cfg
+
+
+# Upper bounds that no real run reaches: a typo (or a corrupt file) is an error at load, not an
+# out-of-memory crash an hour into a run.
+SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num_points": 256,
+               "model.point_hidden": 4096, "model.motor_hidden": 4096, "model.motor_dim": 1024,
+               "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
+               "optim.steps": 10**9, "run.threads": 4096}
+
+
+def _check_sizes(cfg: TrainConfig, need) -> None:
+    for dotted, hi in SIZE_LIMITS.items():
+        section, key = dotted.split(".")
+        v = getattr(getattr(cfg, section), key)
+        need(v <= hi, f"[{section}] {key} = {v} is too large; allowed at most {hi}")
+    need(all(c <= 1024 for c in cfg.model.channels), f"[model] channels {list(cfg.model.channels)}: each at most 1024")
 
 
 def load_toml(path: str | Path) -> dict:

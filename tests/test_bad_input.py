@@ -470,3 +470,157 @@ def test_not_found_lists_each_folder_once(tmp_path, monkeypatch):
         resolve_checkpoint("checkpoints/nope", base=PROJECT_ROOT)
     tried = str(e.value).split("(tried ", 1)[1].rstrip(")").split(", ")
     assert tried == [str(PROJECT_ROOT / "checkpoints" / "nope")]
+
+
+# ---------------------------------------------------------------------- the issue's other cases
+def test_distractors_in_the_target_frame_are_placed_around_the_target(tmp_path):
+    """region.frame = "target" (documented, validated) crashed every episode: the world now passes
+    the target's position to sim.visual.apply_visuals."""
+    from dataclasses import replace
+
+    from sim.scenario import load_scenario
+    from sim.tasks import TaskConfig
+    from sim.world import World, WorldConfig
+
+    region = '{ x = [0.2, 0.3], y = [0.2, 0.3], frame = "target" }'
+    scn = load_scenario(scenario(tmp_path / "s.toml", f'extends = "{NOMINAL}"\nepisodes = 1\n[[distractors]]\ncount = 2\n'
+                                 f'region = {region}\nclearance = 0.0\nsize = 0.03\n'))
+    spec = scn.episode(0)
+    assert [d.frame for d in spec.distractors] == ["target", "target"]
+    with World(WorldConfig(task=spec.task, seed=spec.seed, task_config=TaskConfig(**spec.task_config_kwargs()),
+                           visual=spec, render=False)) as world:
+        tx, ty = world.task.target_xy()
+        cx, cy = world.table.center[:2]
+        assert len(world.visuals.distractor_positions) == 2
+        for x, y, _ in world.visuals.distractor_positions:  # 20-30 cm from the target in x and y, not the table centre
+            assert 0.2 - 1e-9 <= (x - cx) - tx <= 0.3 + 1e-9 and 0.2 - 1e-9 <= (y - cy) - ty <= 0.3 + 1e-9
+        assert abs(tx) > 0.02  # the target is off the table centre, so the two frames differ
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    """Atomic writes and checkpoint folders got 0600 / 0700 whatever the umask."""
+    from sim.atomic import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+        assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+        os.umask(0o002)
+        atomic_write_text(tmp_path / "b.txt", "x")
+        assert (tmp_path / "b.txt").stat().st_mode & 0o777 == 0o664
+    finally:
+        os.umask(old)
+
+
+def test_checkpoint_folders_follow_the_umask(tmp_path):
+    import torch
+
+    from msarnn.checkpoint import load_checkpoint, save_checkpoint
+
+    ckpt = load_checkpoint(SHIPPED_CKPT)
+    old = os.umask(0o022)
+    try:
+        d = save_checkpoint(tmp_path / "c", ckpt.build_model(), ckpt.normalizer, step=1)
+    finally:
+        os.umask(old)
+    assert d.stat().st_mode & 0o777 == 0o755
+    assert all(f.stat().st_mode & 0o777 == 0o644 for f in d.iterdir()), [oct(f.stat().st_mode) for f in d.iterdir()]
+    del torch
+
+
+def test_report_help_shows_a_single_percent_sign(capsys):
+    code, out, _ = run_cli(["report", "--help"], capsys)
+    assert code == 0 and "99% Wilson" in out and "%%" not in out
+    code, out, _ = run_cli(["--help"], capsys)
+    assert "99% Wilson" in out and "%%" not in out
+
+
+def test_the_readme_eval_example_names_a_checkpoint_training_keeps():
+    """The README's eval example named step_00001200, which the cpu recipe's pruning deletes."""
+    from msarnn.config import cpu_recipe
+
+    cfg = cpu_recipe()
+    kept_steps = sorted(set(range(cfg.run.checkpoint_every, cfg.optim.steps + 1, cfg.run.checkpoint_every))
+                        | {cfg.optim.steps})[-cfg.run.keep_checkpoints:]
+    readme = (ROOT / "README.md").read_text()
+    policies = re.findall(r"msarnn eval --policy (\S+)", readme)
+    assert policies
+    for p in policies:
+        m = re.search(r"step_(\d+)", p)
+        assert m is None or int(m.group(1)) in kept_steps, f"README names {p}; the recipe keeps only steps {kept_steps}"
+
+
+def test_a_resumed_collection_does_not_count_a_truncated_episode(tmp_path):
+    """_recorded counted every episode_*.npz as kept; a cut file is now set aside (renamed, not
+    deleted) and its attempt runs again, and a success logged without its file is run again too."""
+    from sim.collect import ATTEMPTS_FILE, _recorded
+
+    episode(tmp_path / "episode_000000.npz")
+    truncate(episode(tmp_path / "episode_000001.npz"))
+    (tmp_path / ATTEMPTS_FILE).write_text("".join(json.dumps({"attempt": a, "success": True}) + "\n" for a in (0, 1, 2))
+                                          + '{"attempt": 3, "succ')
+    done, notes = _recorded(tmp_path, "take_kettle")
+    assert done == {0: True}
+    assert (tmp_path / "episode_000001.npz.bad").exists() and not (tmp_path / "episode_000001.npz").exists()
+    assert len(notes) == 1 and "episode_000001.npz.bad" in notes[0] and "attempt 1 runs again" in notes[0]
+
+
+def test_overwrite_replaces_only_the_run_outputs(tmp_path):
+    """--overwrite removes an earlier run's results, never a user's other files."""
+    from sim.runfolder import prepare_run_folder
+
+    run = episode_log(tmp_path / "run", [record()])
+    (run / "report.md").write_text("r")
+    (run / "videos").mkdir()
+    (run / "videos" / "a.mp4").write_bytes(b"v")
+    (run / "notes.md").write_text("mine")
+    (run / "videos" / "keep.txt").write_text("mine too")
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        prepare_run_folder(run, resume=False, overwrite=False)
+    assert prepare_run_folder(run, resume=True, overwrite=False) == []
+    removed = prepare_run_folder(run, resume=False, overwrite=True)
+    assert sorted(p.name for p in removed) == ["a.mp4", "episodes.jsonl", "report.md"]
+    assert sorted(p.name for p in run.rglob("*") if p.is_file()) == ["keep.txt", "notes.md"]
+
+
+# -------------------------------------------------------- robot config and calibration (no CLI yet)
+ROBOT_CASES = {  # id: (doc, which file, TOML text, fragments)
+    "robot-config-not-utf8": ("a robot config that is not UTF-8", "config", b"# caf\xe9\ncontrol_rate_hz = 10.0\n", ("not UTF-8",)),
+    "robot-config-nan-rate": ("a robot config with `control_rate_hz = nan`", "config", b"control_rate_hz = nan\n",
+                              ("'control_rate_hz' must be a finite number",)),
+    "robot-config-inf-rate": ("a robot config with `servo_rate_hz = inf` (was an OverflowError)", "config", b"servo_rate_hz = inf\n",
+                              ("'servo_rate_hz' must be a finite number",)),
+    "robot-config-unknown-key": ("a robot config with an unknown key", "config", b"rate = 10\n", ("unknown key 'rate'", "allowed keys")),
+    "robot-config-ratio": ("a robot config whose servo rate is not a whole multiple of the control rate", "config",
+                           b"control_rate_hz = 7.0\n", ("must be a whole number",)),
+    "calibration-huge-number": ("a calibration whose K holds a 400-digit integer (was an OverflowError)", "calibration",
+                                None, ("cameras.left.K", "array of numbers")),
+    "calibration-nan-offset": ("a calibration with a NaN joint offset (was accepted)", "calibration", None,
+                               ("joint_offsets.r_j1", "finite number")),
+}
+
+
+def _calibration_text(kind: str) -> bytes:
+    from test_fuzz_parsers import CAMERA
+    from fuzzing import dump_toml
+
+    left = dict(CAMERA)
+    if kind == "calibration-huge-number":
+        left["K"] = [[10**400, 0, 1], [0, 1, 1], [0, 0, 1]]
+    offsets = {"r_j1": float("nan")} if kind == "calibration-nan-offset" else {}
+    return dump_toml({"format": 1, "cameras": {"left": left, "right": CAMERA}, "joint_offsets": offsets}).encode()
+
+
+@pytest.mark.parametrize("case", sorted(ROBOT_CASES))
+def test_robot_file_bad_input(case, tmp_path):
+    from robot_hal.real_driver import ConfigError, load_calibration, load_config
+
+    doc, which, text, fragments = ROBOT_CASES[case]
+    path = tmp_path / f"{which}.toml"
+    path.write_bytes(text if text is not None else _calibration_text(case))
+    with pytest.raises(ConfigError) as e:
+        (load_config if which == "config" else load_calibration)(path)
+    msg = str(e.value)
+    assert "\n" not in msg and str(path) in msg
+    for f in fragments:
+        assert f in msg, (f, msg)
