@@ -61,7 +61,8 @@ def _same_bytes(name: str, data: bytes):
 def _collect_dir(t: Path, task="take_kettle", files=0) -> Path:
     d = t / "data"
     d.mkdir()
-    (d / "collect.json").write_text(json.dumps({"task": task, "seed": 0, "start_distance": 0.5, "horizon": 150}))
+    (d / "collect.json").write_text(json.dumps({"task": task, "seed": 0, "start_distance": 0.5, "horizon": 150,
+                                                      "placements": "taught"}))
     for i in range(files):
         episode(d / f"episode_{i:06d}.npz", task=task)
     return d
