@@ -435,8 +435,8 @@ def _episode_array(t: Path, key: str, value: np.ndarray) -> Path:
 
 # ----------------------------------------------------------------------------------------- tests
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
-def test_cli_bad_input(case: Case, tmp_path, capsys):
-    os.chdir(tmp_path)  # relative defaults (runs/...) land in tmp, never in the repository
+def test_cli_bad_input(case: Case, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # relative defaults (runs/...) land in tmp, never in the repository
     argv = case.argv(tmp_path)
     code, out, err = run_cli(argv, capsys)
     lines = err.strip().splitlines()
