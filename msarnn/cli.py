@@ -192,12 +192,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "look", "does a policy use its cameras? object swap, attention tracking, closed loop from random starts",
              "msarnn look --policy checkpoints/take_kettle/msa --out runs/look/take_kettle.json")
     p.add_argument("--policy", required=True, help="an MSARNN checkpoint (folder or .json)")
-    p.add_argument("--pairs", type=int, default=4, help="object-swap pairs (default 4)")
-    p.add_argument("--episodes", type=int, default=10, help="closed-loop episodes from random starts (0: skip; default 10)")
+    p.add_argument("--pairs", type=count(1, 1000), default=4, help="object-swap pairs (default 4)")
+    p.add_argument("--episodes", type=count(0, 100_000), default=10,
+                   help="closed-loop episodes from random starts (0: skip; default 10)")
     p.add_argument("--scenario", default=None, help="closed-loop scenario (default scenarios/<task>/random_start.toml)")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--seed", type=int, default=0, help="seed of the swap pairs")
+    p.add_argument("--workers", type=count(1, 256), default=2, help="worker processes (default 2)")
+    p.add_argument("--seed", type=count(0), default=0, help="seed of the swap pairs")
     p.add_argument("--out", default=None, help="also write the full report as JSON here")
+    p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
     p.set_defaults(func=_cmd_look)
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
@@ -278,11 +280,8 @@ def _cmd_pca(args) -> int:
 def _cmd_look(args) -> int:
     from sim.look import format_report, look_check
 
-    for name in ("pairs", "workers"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} {getattr(args, name)}: must be ≥ 1")
-    if args.episodes < 0:
-        raise ValueError(f"--episodes {args.episodes}: must be ≥ 0")
+    if args.out:
+        check_new_file(Path(args.out), "--out", args.overwrite)
     report = look_check(args.policy, pairs=args.pairs, closed_loop_episodes=args.episodes, workers=args.workers,
                         seed=args.seed, scenario=args.scenario, log=lambda s: print(f"[msarnn look] {s}", flush=True))
     print(format_report(report))

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_hal.interface import Observation
+from sim.errors import InputError
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 ARM_BASE = np.r_[0:7, 9:12]  # DoF compared: the 7 arm joints and the base (x, y, yaw)
@@ -211,7 +212,7 @@ def closed_loop(policy_ref: str, task: str, episodes: int, workers: int, scenari
     path = Path(scenario) if scenario else PROJECT_ROOT / "scenarios" / task / "random_start.toml"
     scn = load_scenario(path)
     if scn.task != task:
-        raise ValueError(f"{path}: scenario task {scn.task!r} but the policy's task is {task!r}")
+        raise InputError(f"{path}: scenario task {scn.task!r} but the policy's task is {task!r}")
     specs = scn.with_episodes(episodes).episode_specs() if episodes <= scn.episodes else scn.with_episodes(episodes).episode_specs()
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
@@ -234,7 +235,13 @@ def look_check(policy_ref: str, pairs: int = 4, closed_loop_episodes: int = 10, 
     path = resolve_checkpoint(policy_ref)
     policy = MSARNNPolicy.from_checkpoint(path, threads=1)
     if policy.task is None:
-        raise ValueError(f"{path}: the checkpoint does not record its task; `look` needs it")
+        raise InputError(f"{path}: the checkpoint does not record its task; `look` needs it")
+    if closed_loop_episodes > 0:  # the closed-loop scenario, checked before the swap episodes run
+        from sim.scenario import load_scenario
+
+        scn_path = Path(scenario) if scenario else PROJECT_ROOT / "scenarios" / policy.task / "random_start.toml"
+        if load_scenario(scn_path).task != policy.task:
+            raise InputError(f"{scn_path}: scenario task {load_scenario(scn_path).task!r} but the policy's task is {policy.task!r}")
     t0 = time.perf_counter()
     report = {"checkpoint": str(path), "task": policy.task, "seed": seed}
     report.update(swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log))

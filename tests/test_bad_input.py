@@ -341,6 +341,16 @@ CASES = [
     Case("demo-workers-zero", "`demo --workers 0`", lambda t: ["demo", "--out", t / "d", "--workers", "0"], ("argument --workers", "0 is not allowed")),
     Case("demo-sweep-missing", "`demo --sweep` of a file that does not exist",
          lambda t: ["demo", "--out", t / "d", "--sweep", t / "nope.toml"], ("nope.toml: cannot read",)),
+    # -------------------------------------------------------------------------------------- look
+    Case("look-pairs-zero", "`look --pairs 0`", lambda t: ["look", "--policy", SHIPPED_CKPT, "--pairs", "0"], ("argument --pairs", "0 is not allowed")),
+    Case("look-workers-negative", "`look --workers -1`", lambda t: ["look", "--policy", SHIPPED_CKPT, "--workers", "-1"],
+         ("argument --workers", "-1 is not allowed")),
+    Case("look-scenario-task-mismatch", "`look --scenario` of another task than the checkpoint's (caught before the swap episodes)",
+         lambda t: ["look", "--policy", SHIPPED_CKPT, "--scenario", ROOT / "scenarios" / "open_microwave" / "nominal.toml"],
+         ("scenario task 'open_microwave'", "policy's task is 'take_kettle'")),
+    Case("look-out-exists", "`look --out` naming an existing file (no --overwrite)",
+         lambda t: ["look", "--policy", SHIPPED_CKPT, "--out", scenario(t / "r.json", "mine")], ("r.json exists", "--overwrite"),
+         _same_bytes("r.json", b"mine")),
     # ------------------------------------------------------------------------------- info / URDF
     Case("urdf-missing", "`info --urdf` of a file that does not exist", lambda t: ["info", "--urdf", t / "nope.urdf"],
          ("nope.urdf: cannot read URDF",)),
