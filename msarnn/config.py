@@ -180,10 +180,14 @@ def _coerce(value, typ, where: str):
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        if not -2**63 <= value < 2**63:
+            raise ConfigError(f"{where}: {value} is out of range; allowed: a 64-bit integer")
         return value
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not -1e300 < value < 1e300:  # NaN, inf and integers too large for a float
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if typ is str:
         if not isinstance(value, str):
@@ -282,7 +286,24 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(r.threads >= 0, "[run] threads must be ≥ 0")
     for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):
         need(getattr(r, k) >= 1, f"[run] {k} must be ≥ 1, got {getattr(r, k)}")
+    _check_sizes(cfg, need)
     return cfg
+
+
+# Upper bounds that no real run reaches: a typo (or a corrupt file) is an error at load, not an
+# out-of-memory crash an hour into a run.
+SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num_points": 256,
+               "model.point_hidden": 4096, "model.motor_hidden": 4096, "model.motor_dim": 1024,
+               "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
+               "optim.steps": 10**9, "run.threads": 4096}
+
+
+def _check_sizes(cfg: TrainConfig, need) -> None:
+    for dotted, hi in SIZE_LIMITS.items():
+        section, key = dotted.split(".")
+        v = getattr(getattr(cfg, section), key)
+        need(v <= hi, f"[{section}] {key} = {v} is too large; allowed at most {hi}")
+    need(all(c <= 1024 for c in cfg.model.channels), f"[model] channels {list(cfg.model.channels)}: each at most 1024")
 
 
 def load_toml(path: str | Path) -> dict:
@@ -290,12 +311,11 @@ def load_toml(path: str | Path) -> dict:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
         raise ConfigError("reading TOML configs needs Python ≥ 3.11 (tomllib)") from None
+    from sim.errors import read_text_utf8
+
     path = Path(path)
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: config file not found") from None
+        return tomllib.loads(read_text_utf8(path, ConfigError, "config file"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
 
