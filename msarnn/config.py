@@ -141,6 +141,9 @@ def cpu_recipe() -> TrainConfig:
       the points that encode where the object is).
     * bf16 autocast for the CNN stages; one thread (two threads were 4× *slower* per step whenever
       another process shared the machine; torch's small LSTM ops suffer most).
+    * torch.compile of the encoder: 2.0× faster steps than eager bf16, measured in one run
+      (benchmarks/bench_train_levers.py, docs/benchmarks.md); the first step compiles (~15-60 s).
+    * the base pose in the odometry frame (base_frame "start"): relative to the episode's first step.
     """
     return TrainConfig(
         recipe="cpu",
@@ -149,7 +152,7 @@ def cpu_recipe() -> TrainConfig:
                         motor_noise=0.1, motor_offset_noise=0.1, base_frame="start"),
         optim=OptimConfig(lr=3e-3, weight_decay=1e-5, batch_size=4, steps=2400, lr_schedule="cosine",
                           lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
-        run=RunConfig(device="cpu", threads=1, bf16=True, compile=False, checkpoint_every=200,
+        run=RunConfig(device="cpu", threads=1, bf16=True, compile=True, checkpoint_every=200,
                       val_every=200, log_every=20),
     )
 

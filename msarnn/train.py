@@ -325,7 +325,7 @@ EPILOG = """example:
 
 recipes: paper (the paper's Table I: Adam lr 1e-4, wd 1e-5, batch 4, 50K steps, 128x256; for a GPU)
          cpu   (32x64 input, strides 1,2,2, 50-step windows, lr 3e-3 cosine, motor-input noise,
-                colour jitter, bf16, 1 thread, 2400 steps; ~35-45 min on this 2-core CPU)
+                colour jitter, bf16, torch.compile, odometry frame, 1 thread, 2400 steps)
 The default recipe is paper when CUDA is available, else cpu. See docs/model.md.
 """
 

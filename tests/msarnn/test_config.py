@@ -64,7 +64,7 @@ def test_shipped_config_files_resolve():
 
 
 def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
-    """configs/train_cpu_look.toml with `--steps 1000` is what every shipped checkpoint was trained
+    """configs/train_cpu_look.toml is what every shipped checkpoint was trained
     with (the ablations with their --variant); it must stay equal to what their checkpoint.json recorded."""
     import json
     from pathlib import Path
@@ -74,5 +74,5 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     for path in shipped:
         recorded = json.loads(path.read_text())["train_config"]
         resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_look.toml",
-                                                 {"optim.steps": 1000, "model.variant": recorded["model"]["variant"]}))
+                                                 {"model.variant": recorded["model"]["variant"]}))
         assert resolved == recorded, path
