@@ -147,7 +147,7 @@ def test_unconfigured_driver_refuses_listing_what_is_missing(tmp_path):
         with pytest.raises(HardwareNotConfigured) as e:
             call()
         msg = str(e.value)
-        assert "transport.kind is 'none'" in msg and "ros2, tcp" in msg and "Transport" in msg
+        assert "transport.kind is 'none'" in msg and "zmq, ros2, tcp" in msg and "Transport" in msg
         assert "calibration file not set" in msg and str(cfg) in msg
     driver.close()
     driver.close()  # idempotent
@@ -175,7 +175,7 @@ def test_registered_transport_is_built_from_the_config(tmp_path, monkeypatch):
     monkeypatch.setitem(real_driver.TRANSPORTS, "tcp", factory)
     driver = RealRobotDriver.from_config(write_config(tmp_path, READY), spec=SPEC)
     assert made == ["10.0.0.2:5000"] and driver.missing() == []
-    with pytest.raises(ValueError, match="ros2, tcp"):
+    with pytest.raises(ValueError, match="zmq, ros2, tcp"):
         real_driver.register_transport("none", factory)
 
 
@@ -192,11 +192,11 @@ def test_spec_comes_from_the_urdf(tmp_path):
     "body, needles",
     [
         ("control_rate = 10.0\n", ["unknown key 'control_rate'", "allowed keys", "control_rate_hz", "transport"]),
-        ('[transport]\nkind = "tcp"\nport = 5\n', ["unknown key 'transport.port'", "in [transport]", "address, kind, timeout_s"]),
+        ('[transport]\nkind = "tcp"\nport = 5\n', ["unknown key 'transport.port'", "in [transport]", "address, client_key, images, jpeg_quality, kind, server_key, timeout_s"]),
         ('control_rate_hz = "10"\n', ["'control_rate_hz' must be a number", "str '10'"]),
         ("servo_rate_hz = true\n", ["'servo_rate_hz' must be a number", "bool"]),
         ("[cameras]\nleft = 1.5\n", ["'cameras.left' must be a integer or string", "float"]),
-        ('[transport]\nkind = "can"\n', ["'transport.kind' is 'can'", "none, ros2, tcp"]),
+        ('[transport]\nkind = "can"\n', ["'transport.kind' is 'can'", "none, zmq, ros2, tcp"]),
         ("control_rate_hz = -1.0\n", ["'control_rate_hz' must be > 0"]),
         ("control_rate_hz = 7.0\n", ["servo_rate_hz / control_rate_hz must be a whole number"]),
         ('calibration = "nope.toml"\n', ["'calibration' points to", "nope.toml", "does not exist"]),
