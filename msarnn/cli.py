@@ -6,6 +6,8 @@
     msarnn view data/place_coffee/episode_000000.npz --out strip.png
     msarnn train --data data/place_coffee --out runs/place_coffee --recipe cpu
     msarnn eval --policy expert --scenario scenarios/place_coffee/nominal.toml --episodes 5
+    msarnn serve-twin --scenario scenarios/take_kettle/nominal.toml    # the twin as a robot on tcp://127.0.0.1:5555
+    msarnn eval --robot configs/real_robot.twin.toml --policy expert --scenario scenarios/take_kettle/nominal.toml
     msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2
     msarnn report runs/table3
 
@@ -131,7 +133,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
     p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
+    p.add_argument("--robot", default=None, metavar="CONFIG",
+                   help="run through RealRobotDriver with this robot config (e.g. configs/real_robot.twin.toml, "
+                        "against `msarnn serve-twin`) instead of the in-process twin")
     p.set_defaults(func=_cmd_eval)
+
+    p = _sub(sub, "serve-twin", "serve a scenario's episodes (one per reset) as a robot over ZeroMQ, for `eval --robot`",
+             "msarnn serve-twin --scenario scenarios/take_kettle/nominal.toml --bind tcp://127.0.0.1:5555")
+    p.add_argument("--scenario", required=True, help="scenario TOML whose episodes the twin serves")
+    p.add_argument("--bind", default="tcp://127.0.0.1:5555", help="address (default loopback; others need --keys)")
+    p.add_argument("--keys", default=None, metavar="DIR", help="CURVE key folder (server.key_secret, authorized/)")
+    p.add_argument("--no-render", action="store_true", help="send blank images (physics only; for scripted experts)")
+    p.add_argument("--episodes", type=int, default=None, help="override the scenario's episode count")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: until Ctrl-C)")
+    p.set_defaults(func=_cmd_serve_twin)
+
+    p = _sub(sub, "make-keys", "write a CURVE server and client key pair for the robot link (and authorize the client)",
+             "msarnn make-keys keys/")
+    p.add_argument("folder")
+    p.set_defaults(func=_cmd_make_keys)
 
     p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool; resumable; writes the report",
              "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume")
@@ -182,6 +202,8 @@ def _cmd_eval(args) -> int:
     from sim.scenario import PolicyRef, Sweep, load_scenario
     from sim.sweep import run_sweep
 
+    if args.robot is not None:
+        return _cmd_eval_robot(args)
     scn = load_scenario(args.scenario)
     if args.episodes is not None:
         scn = scn.with_episodes(args.episodes)
@@ -193,6 +215,60 @@ def _cmd_eval(args) -> int:
                      videos=scn.episodes if args.video else 0, traces=args.traces)
     _print_rows(rows, out)
     print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")
+    return 0
+
+
+def _cmd_eval_robot(args) -> int:
+    from sim.remote_eval import run_remote_eval
+    from sim.scenario import load_scenario
+
+    for flag in ("video", "traces"):
+        if getattr(args, flag):
+            print(f"msarnn eval: error: --{flag} is not available with --robot", file=sys.stderr)
+            return 2
+    scn = load_scenario(args.scenario)
+    name = "expert" if args.policy == "expert" else Path(args.policy).stem
+    out = Path(args.out or f"runs/eval-robot/{scn.task}-{scn.name}-{name}")
+    rows = run_remote_eval(args.robot, args.policy, args.scenario, out, episodes=args.episodes, resume=args.resume)
+    _print_rows(rows, out)
+    print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")
+    return 0
+
+
+def _cmd_serve_twin(args) -> int:
+    import signal
+
+    from robot_hal.zmq_server import RobotServer
+    from sim.scenario import load_scenario
+    from sim.twin_server import TwinEpisodes
+
+    scn = load_scenario(args.scenario)
+    if args.episodes is not None:
+        scn = scn.with_episodes(args.episodes)
+    server = RobotServer(TwinEpisodes(scn, render=not args.no_render), bind=args.bind, keys=args.keys,
+                         log=lambda line: print(f"serve-twin: {line}", flush=True))
+    signal.signal(signal.SIGUSR1, lambda *_: server.engage_estop("e-stop engaged (SIGUSR1)"))
+    signal.signal(signal.SIGUSR2, lambda *_: server.release_estop())
+    print(f"serve-twin: scenario {scn.name} ({scn.task}, {scn.episodes} episodes, one per reset) on {server.address}"
+          f"{' with CURVE' if server.secure else ' (loopback, no keys)'}; twin-only: stages, expert; "
+          f"e-stop: kill -USR1 {__import__('os').getpid()}, release: -USR2; Ctrl-C stops", flush=True)
+    try:
+        server.serve(duration=args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.backend.close()
+        print(f"serve-twin: {server.summary()}", flush=True)
+    return 0
+
+
+def _cmd_make_keys(args) -> int:
+    from robot_hal.zmq_keys import make_keys
+
+    folder = make_keys(args.folder)
+    print(f"wrote {folder}/server.key(_secret), {folder}/client.key(_secret), {folder}/authorized/client.key\n"
+          f"server: msarnn serve-twin --keys {folder} ...;  robot config: [transport] server_key = "
+          f'"{folder}/server.key", client_key = "{folder}/client.key_secret"')
     return 0
 
 
@@ -274,11 +350,15 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     """Errors that mean bad input (not a bug): reported as one line, exit status 2, no traceback."""
     from msarnn.checkpoint import CheckpointError
     from msarnn.config import ConfigError
+    from robot_hal.real_config import ConfigError as RobotConfigError
+    from robot_hal.transport import HardwareFault, HardwareNotConfigured, TransportError
     from robot_hal.urdf_spec import UrdfError
+    from robot_hal.zmq_keys import SecurityError
     from sim.dataset import DatasetError
     from sim.scenario import ScenarioError
 
-    return (ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError)
+    return (ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError,
+            RobotConfigError, SecurityError, HardwareFault, HardwareNotConfigured, TransportError)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ Kinds, client -> server:
     hello {client}                   -> welcome {session, dof, period, names, twin}
     reset {home: vec|nil, episode: int|nil, images, quality} -> obs (the robot is at home, holding)
     observe {images, quality}        -> obs {x, dx, estop, stamp, img, applied, epoch, holding, twin}
-    target {x, epoch}                -> ack {ok, reason}   the next control-rate target, raw units
+    target {x, epoch, n}             -> ack {ok, reason}   the next control-rate target, raw units;
+                                                            n counts targets (gaps = lost, older = stale)
     privileged {}                    -> privileged {x}     twin-only: the scripted expert's target
     heartbeat {}                     -> heartbeat {}        liveness only; not a fresh command
     stop {reason}                    -> ack                 hold now (software e-stop) until the next reset
@@ -45,7 +46,7 @@ FIELDS: dict[str, dict[str, Any]] = {
     "hello": {"client": str},
     "reset": {"home": (bytes, type(None)), "episode": (int, type(None)), "images": str, "quality": int},
     "observe": {"images": str, "quality": int},
-    "target": {"x": bytes, "epoch": int},
+    "target": {"x": bytes, "epoch": int, "n": int},
     "privileged": {},
     "heartbeat": {},
     "stop": {"reason": str},

@@ -254,6 +254,12 @@ class PyBulletRobot(RobotInterface):
                 pass
 
     # ------------------------------------------------------------------ twin extras
+    def hold(self) -> None:
+        """Brake every DoF to rest now and hold (what the servo watchdog does after two missed periods);
+        the robot server's watchdog calls it. The brake runs in the following `command` calls."""
+        self._check_open()
+        self.servo.stop()
+
     @property
     def sim_time(self) -> float:
         """Simulated seconds since the last reset (servo ticks × servo period)."""

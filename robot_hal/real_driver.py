@@ -283,6 +283,11 @@ class RealRobotDriver(RobotInterface):
         return self._fault
 
     @property
+    def offsets(self) -> np.ndarray:
+        """(D,) the calibration's joint offsets: calibrated = raw + offsets."""
+        return self._offsets.copy()
+
+    @property
     def transport(self) -> Transport | None:
         """The link to the robot (its `stats`, and for the zmq transport the twin-only `twin` facts)."""
         return self._transport

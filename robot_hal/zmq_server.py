@@ -89,6 +89,7 @@ class RobotServer:
             self._close_sockets(sock)
             raise SecurityError(f"cannot bind {bind}: {e}") from None
         self._sock = sock
+        self.address = sock.getsockopt_string(zmq.LAST_ENDPOINT)  # the bound address (tcp://127.0.0.1:* picks a port)
         self.secure = keys is not None
         self.session = secrets.token_hex(4)
         self.stats: dict = {"received": 0, "rejected": collections.Counter(), "targets": 0, "ticks": 0, "missed": 0,
@@ -224,7 +225,7 @@ class RobotServer:
         self.ready, self.fault, self.stopped, self.holding = True, None, None, True
         self.epoch += 1
         self.controller = ident
-        self._pending, self._last_seq, self._applied_seq = None, -1, -1
+        self._pending, self._last_seq, self._applied_seq = None, 0, 0
         self._anchor, self._ticks = now, 0
         self._last_fresh = self._last_msg = now
         self._refresh_obs()
@@ -247,16 +248,17 @@ class RobotServer:
             return self._reject(ident, seq, "foreign", "another client controls this robot (send reset to take over)")
         if msg["epoch"] != self.epoch:
             return self._reject(ident, seq, "stale", f"target of epoch {msg['epoch']}, robot is in epoch {self.epoch} (reset since)")
-        if seq <= self._last_seq:
-            return self._reject(ident, seq, "stale", f"target seq {seq} is not newer than {self._last_seq} (reordered)")
+        n = msg["n"]
+        if n <= self._last_seq:
+            return self._reject(ident, seq, "stale", f"target #{n} is not newer than #{self._last_seq} (reordered)")
         for reason, code in ((self.estop, "estop"), (self.stopped, "stopped"), (self.fault, "fault")):
             if reason is not None:
                 return self._reject(ident, seq, code, f"robot is holding ({reason}); send reset")
-        if self._last_seq >= 0 and seq > self._last_seq + 1:
-            self.stats["lost"] += seq - self._last_seq - 1  # targets that never arrived (dropped)
-        self._last_seq = seq
+        if n > self._last_seq + 1:
+            self.stats["lost"] += n - self._last_seq - 1  # targets that never arrived (dropped)
+        self._last_seq = n
         self._pending, self._pending_t = x, float(msg["t"])
-        self._pending_seq = seq
+        self._pending_seq = n
         self._last_fresh = now
         self.stats["targets"] += 1
         if now >= self._anchor + (self._ticks - 0.5) * self.period:

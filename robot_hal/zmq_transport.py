@@ -72,7 +72,7 @@ class ZmqTransport(Transport):
         self.twin: dict | None = None  # twin-only facts of the latest observation (None from a real robot)
         self.episode_hint: int | None = None  # twin-only: the scenario episode the next reset should serve
         self._left = self._right = None
-        self._last_target = -1
+        self._n = self._last_target = 0  # targets sent since the last reset (the server counts the same)
         self._unacked: collections.OrderedDict[int, float] = collections.OrderedDict()
         self.stats: dict = {"observe_rtt_s": [], "ack_s": [], "stale_replies": 0, "timeouts": 0, "rejected": 0,
                             "obs_bytes": [], "targets": 0, "stale_obs": 0, "last_error": None}
@@ -110,7 +110,7 @@ class ZmqTransport(Transport):
                             episode=self.episode_hint, images=self.images, quality=self.quality)
         self.epoch = msg["epoch"]
         self._unacked.clear()
-        self._last_target = -1
+        self._n = self._last_target = 0
         self._take_obs(msg)
 
     def read_joint_state(self) -> JointState:
@@ -136,12 +136,13 @@ class ZmqTransport(Transport):
                 raise self._fail(f"robot server at {self.address} did not acknowledge target #{seq} within "
                                  f"timeout_s={self.timeout} s (server down or stalled)")
         self._seq += 1
+        self._n += 1
         try:
-            self._sock.send(encode("target", self._seq, x=pack_vec(target), epoch=self.epoch), zmq.NOBLOCK)
+            self._sock.send(encode("target", self._seq, x=pack_vec(target), epoch=self.epoch, n=self._n), zmq.NOBLOCK)
         except zmq.Again:
             raise self._fail(f"robot server at {self.address} is not connected (cannot send target)") from None
         self._unacked[self._seq] = time.monotonic()
-        self._last_target = self._seq
+        self._last_target = self._n
         while len(self._unacked) > ACK_WINDOW:
             self._unacked.popitem(last=False)
         self.stats["targets"] += 1
@@ -156,7 +157,7 @@ class ZmqTransport(Transport):
 
     def stop(self) -> None:
         """Best effort, never blocks or raises: tell the server to hold now."""
-        self._post("stop", reason="client driver fault or emergency_stop")
+        self._post("stop", reason="the client driver stopped (fault, emergency_stop or close)")
 
     def close(self) -> None:
         if self._sock is not None:
@@ -235,7 +236,8 @@ class ZmqTransport(Transport):
         if msg["k"] == "ack" or (msg["k"] == "error" and msg["s"] in self._unacked):
             t = self._unacked.pop(msg["s"], None)
             if t is not None:
-                self.stats["ack_s"].append(time.monotonic() - t)
+                # the server's send time minus ours: valid where both share one monotonic clock (loopback)
+                self.stats["ack_s"].append(float(msg["t"]) - t)
                 if msg["k"] == "error":
                     self.stats["rejected"] += 1
                     self.stats["last_error"] = f"target #{msg['s']} rejected: {msg['reason']}"

@@ -110,7 +110,17 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         write_mp4(frames, video_path)
     if trace_path is not None:
         _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
-    lat = ep.log.latency * 1e3
+    return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
+                          time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
+                          trace=str(trace_path) if trace_path is not None else None)
+
+
+def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, stages: dict[str, bool], success: bool,
+                   log, tcp_distance_m: float, duration_s: float, video: str | None = None,
+                   trace: str | None = None) -> dict:
+    """The episode record (docs/scenarios.md) from one episode's outcome and its robot_hal.loop.EpisodeLog;
+    the in-process runner and the networked one (sim.remote_eval) both write it."""
+    lat = log.latency * 1e3
     return {
         "task": spec.task,
         "condition": spec.scenario,
@@ -123,19 +133,19 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         "lateral_offset": spec.lateral_offset,
         "start_kind": spec.start_kind,
         "horizon": spec.horizon,
-        "stages": ep.stages(),
-        "success": ep.success,
-        "movement_distance_m": round(ep.log.base_distance, 5),
-        "arm_distance_rad": round(ep.log.arm_distance, 5),
-        "tcp_distance_m": round(tcp_path[0], 5),
+        "stages": dict(stages),
+        "success": bool(success),
+        "movement_distance_m": round(log.base_distance, 5),
+        "arm_distance_rad": round(log.arm_distance, 5),
+        "tcp_distance_m": round(tcp_distance_m, 5),
         "latency_ms": {"mean": float(lat.mean()), "std": float(lat.std(ddof=1)) if len(lat) > 1 else 0.0,
                        "n": int(len(lat)), "p50": float(np.median(lat)), "max": float(lat.max())},
         "latency_ms_mean": float(lat.mean()),
-        "refused": ep.log.n_refused,
-        "clipped": ep.log.n_clipped,
-        "duration_s": round(time.perf_counter() - t0, 3),
-        "video": str(video_path) if video_path is not None and frames else None,
-        "trace": str(trace_path) if trace_path is not None else None,
+        "refused": log.n_refused,
+        "clipped": log.n_clipped,
+        "duration_s": round(duration_s, 3),
+        "video": video,
+        "trace": trace,
     }
 
 
