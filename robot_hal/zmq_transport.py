@@ -202,8 +202,9 @@ class ZmqTransport(Transport):
                 except zmq.Again:
                     if time.monotonic() > deadline:
                         self.stats["timeouts"] += 1
-                        raise self._fail(f"no robot server reachable at {self.address} within timeout_s={timeout} s "
-                                         f"({kind}); is it running?") from None
+                        raise self._fail(f"no connection to a robot server at {self.address} within timeout_s={timeout} s "
+                                         f"({kind}): is it running, and does it accept this client (a CURVE server "
+                                         f"refuses clients without an authorized key)?") from None
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()

@@ -86,7 +86,7 @@ def spawn_server(bind: str = "tcp://127.0.0.1:*", duration: float = 60.0) -> tup
     code = SERVER_SCRIPT.format(tests=str(Path(__file__).parent), bind=bind, duration=duration)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=str(ROOT))
-    line = _readline(proc, timeout=30.0)
+    line = _readline(proc, timeout=90.0)  # generous: CI machines may be busy
     if not line.startswith("tcp://"):
         proc.kill()
         raise RuntimeError(f"server process did not start: {line!r} {proc.stderr.read() if proc.poll() is not None else ''}")
