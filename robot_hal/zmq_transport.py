@@ -9,7 +9,8 @@ target per control period and returns at once; `read_joint_state` is one `observ
 reply also carries the stereo pair that `read_stereo_images` then returns. One DEALER socket
 (ZMQ_IMMEDIATE: nothing is queued for a server that is not connected; linger 0).
 
-Timeouts (transport.timeout_s): every request waits at most that long for the reply with its own
+Timeouts: `connect` and `reset_robot` wait up to reset_timeout_s (a server may be starting);
+otherwise (transport.timeout_s) every request waits at most that long for the reply with its own
 sequence number — replies to older requests (a slow server, reordering) are dropped and counted in
 `stats["stale_replies"]`; a target not acknowledged within timeout_s makes the next `send_target`
 fail. Each failure is a TransportError with one line naming the server, the request and the limit;
@@ -89,7 +90,7 @@ class ZmqTransport(Transport):
             s.setsockopt(zmq.SNDHWM, 100)
             s.setsockopt(zmq.RCVHWM, 100)
             s.setsockopt(zmq.RECONNECT_IVL, 100)
-            s.setsockopt(zmq.RECONNECT_IVL_MAX, 500)
+            s.setsockopt(zmq.RECONNECT_IVL_MAX, 200)
             if self._keys is not None:
                 s.curve_serverkey, s.curve_publickey, s.curve_secretkey = self._keys
             s.connect(self.address)
@@ -99,7 +100,8 @@ class ZmqTransport(Transport):
         self._hello()
 
     def _hello(self) -> None:
-        w = self._request("hello", self.timeout, client="robot_hal.ZmqTransport")
+        # blocking like connect/reset: wait up to reset_timeout_s for a server that is (re)starting
+        w = self._request("hello", self.reset_timeout, client="robot_hal.ZmqTransport")
         if w["dof"] != self.dof:
             raise TransportError(f"robot server at {self.address} has {w['dof']} DoF; this driver expects {self.dof}")
         self.welcome, self.session = w, w["session"]

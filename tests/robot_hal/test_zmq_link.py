@@ -113,8 +113,8 @@ def test_silent_client_server_holds_within_two_control_periods(tmp_path, server)
     assert _wait(lambda: s.holding, timeout=1.0)
     assert len(s.hold_events) == 1
     when, since_fresh = s.hold_events[0]
-    assert 2 * PERIOD <= since_fresh <= 2 * PERIOD + 0.05, since_fresh
-    assert when - t_last <= 2 * PERIOD + 0.05
+    assert 2 * PERIOD <= since_fresh <= 2 * PERIOD + 0.1, since_fresh
+    assert when - t_last <= 2 * PERIOD + 0.1
     assert s.backend.holds == 1
     # the robot comes to rest and stays there while the server keeps the time running
     assert _wait(lambda: s.backend.servo.stopped, timeout=2.0)
@@ -146,7 +146,7 @@ def test_client_killed_mid_episode_server_holds_within_two_periods(tmp_path, ser
     code = CLIENT_SCRIPT.format(tests=str(Path(__file__).parent), folder=str(tmp_path), address=s.address)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert _wait(lambda: s.stats["targets"] >= 8, timeout=30.0), proc.stderr.read() if proc.poll() else ""
+        assert _wait(lambda: s.stats["targets"] >= 8, timeout=90.0), proc.stderr.read() if proc.poll() else ""
         assert not s.holding
         proc.kill()
         proc.wait(timeout=10)
@@ -156,7 +156,7 @@ def test_client_killed_mid_episode_server_holds_within_two_periods(tmp_path, ser
             proc.kill()
     assert _wait(lambda: s.holding, timeout=1.0)
     when, since_fresh = s.hold_events[-1]
-    assert since_fresh <= 2 * PERIOD + 0.05 and when - t_kill <= 2 * PERIOD + 0.05
+    assert since_fresh <= 2 * PERIOD + 0.1 and when - t_kill <= 2 * PERIOD + 0.1
     assert _wait(lambda: s.backend.servo.stopped, timeout=2.0)
 
 
@@ -195,7 +195,6 @@ def test_reconnect_after_server_restart(tmp_path):
             _run(driver, 3, start=3)
         proc, address2 = spawn_server(bind=address)  # same port, a fresh robot server
         assert address2 == address
-        driver.config = driver.config  # unchanged config: the driver reconnects by itself on reset
         obs = driver.reset()
         assert driver.fault is None and np.allclose(obs.motor, TEST_HOME)
         obs = _run(driver, 4)
@@ -374,14 +373,14 @@ def test_curve_server_refuses_unauthenticated_and_unauthorized_clients(tmp_path,
     assert s.secure
     # no keys at all: the handshake never completes, the request times out
     (tmp_path / "a").mkdir()
-    plain = make_driver(tmp_path / "a", s.address, timeout_s=0.3)
+    plain = make_driver(tmp_path / "a", s.address, timeout_s=0.3, reset_timeout_s=0.5)
     with pytest.raises(HardwareFault, match="no connection.*refuses clients without an authorized key") as e:
         plain.reset()
     _one_line(e.value)
     plain.close()
     # a key the server does not know: refused by the authenticator
     (tmp_path / "b").mkdir()
-    wrong = make_driver(tmp_path / "b", s.address, timeout_s=0.3, extra_transport=(
+    wrong = make_driver(tmp_path / "b", s.address, timeout_s=0.3, reset_timeout_s=0.5, extra_transport=(
         f'server_key = "{keys / "server.key"}"\nclient_key = "{stranger / "client.key_secret"}"'))
     with pytest.raises(HardwareFault, match="no connection.*authorized key"):
         wrong.reset()

@@ -48,7 +48,7 @@ class HoldingFakeRobot(FakeRobot):
 
 
 def write_robot_config(folder: Path, address: str, extra_transport: str = "", timeout_s: float = 0.5,
-                       control_rate_hz: float = 10.0) -> Path:
+                       control_rate_hz: float = 10.0, reset_timeout_s: float = 5.0) -> Path:
     cal = folder / "calibration.toml"
     cal.write_text("format = 1\n[cameras.left]" + CAMERA.format(y=0.06) + "[cameras.right]" + CAMERA.format(y=-0.06))
     path = folder / "robot.toml"
@@ -56,7 +56,7 @@ def write_robot_config(folder: Path, address: str, extra_transport: str = "", ti
 calibration = "calibration.toml"
 control_rate_hz = {control_rate_hz}
 servo_rate_hz = 240.0
-reset_timeout_s = 5.0
+reset_timeout_s = {reset_timeout_s}
 [transport]
 kind = "zmq"
 address = "{address}"
