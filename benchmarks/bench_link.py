@@ -62,6 +62,9 @@ def serve(address: str, scenario: str, stats_path: str, seconds: float) -> None:
         orig(ident, msg, now)
 
     server._on_target = on_target
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: server._stop.set())  # the parent's terminate(): stop, write stats
     server.serve(duration=seconds)
     s = server.stats
     Path(stats_path).write_text(json.dumps({"apply_latency_s": s["apply_latency_s"], "tick_s": s["tick_s"],
