@@ -3,7 +3,8 @@ import pytest
 
 from msarnn.cli import build_parser, main
 
-SUBCOMMANDS = ("info", "demo", "collect", "view", "check-data", "train", "eval", "sweep", "report")
+SUBCOMMANDS = ("info", "demo", "collect", "view", "check-data", "train", "eval", "sweep", "report", "serve-twin",
+               "make-keys")
 
 
 def test_top_level_help_lists_every_subcommand(capsys):
@@ -28,3 +29,23 @@ def test_info_reports_13_dof_by_name(capsys):
     assert "actuated DoF: 13" in out
     for joint in ("r_j1", "r_j7", "r_finger_l", "r_finger_r", "base_x", "base_y", "base_yaw", "torso_lift"):
         assert joint in out
+
+
+def test_make_keys_writes_both_pairs_and_authorizes_the_client(tmp_path, capsys):
+    assert main(["make-keys", str(tmp_path / "k")]) == 0
+    for name in ("server.key", "server.key_secret", "client.key", "client.key_secret", "authorized/client.key"):
+        assert (tmp_path / "k" / name).is_file()
+    assert "server_key" in capsys.readouterr().out
+
+
+def test_eval_robot_without_a_server_fails_in_one_line(tmp_path, capsys):
+    cfg = tmp_path / "robot.toml"
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    cfg.write_text(f'calibration = "{root}/configs/twin_calibration.toml"\nreset_timeout_s = 0.3\n'
+                   '[transport]\nkind = "zmq"\naddress = "tcp://127.0.0.1:9"\ntimeout_s = 0.2\n')
+    code = main(["eval", "--robot", str(cfg), "--policy", "expert", "--scenario",
+                 str(root / "scenarios/take_kettle/nominal.toml"), "--episodes", "1", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("msarnn eval: error: no connection to a robot server")
