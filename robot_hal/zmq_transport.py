@@ -154,8 +154,9 @@ class ZmqTransport(Transport):
                                   "(servo_on_robot = True, docs/hardware.md)")
 
     def privileged_target(self) -> np.ndarray:
-        """Twin-only: the scripted expert's next target from a twin server (raw units)."""
-        return unpack_vec(self._request("privileged", self.timeout), "x", self.dof)
+        """Twin-only: the scripted expert's next target from a twin server (raw units). The server plans it
+        (IK) while answering, which can take longer than a link round trip: waits up to reset_timeout_s."""
+        return unpack_vec(self._request("privileged", self.reset_timeout), "x", self.dof)
 
     def stop(self) -> None:
         """Best effort, never blocks or raises: tell the server to hold now."""
