@@ -21,7 +21,8 @@ sending `command(None)`, whose servo watchdog brakes as well. A client's `stop`,
 (the hardware button; SIGUSR1 in `msarnn serve-twin`), holds the same way and rejects targets until
 `reset` (after `release_estop()` for the button). The last client that sent `reset` controls the
 robot; targets from any other client are rejected ("foreign"). Five seconds without a message from
-the controller: the robot holds and the server stops commanding it until the next reset.
+the controller: the robot holds; three seconds after a hold without a controller (the brake is done)
+the server stops commanding the backend until the next reset.
 
 Every rejected frame (oversized, malformed, wrong version, unknown kind, bad field, stale epoch or
 sequence, foreign client, e-stop) is answered with an `error` naming why, counted in
@@ -46,6 +47,7 @@ from robot_hal.zmq_keys import SecurityError, is_loopback, load_keypair
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
 IDLE_AFTER_S = 5.0  # no message from the controlling client for this long -> hold and stop commanding
+BRAKE_S = 3.0  # after a hold the backend is still commanded (command(None)) this long: the brake completes
 POLL_MAX_S = 0.01  # the loop wakes at least this often (watchdog resolution)
 
 
@@ -115,6 +117,7 @@ class RobotServer:
         self._last_fresh = 0.0
         self._last_msg = 0.0
         self._anchor = 0.0
+        self._hold_t = -1e9
         self._ticks = 0
         self._obs: dict | None = None
         self._img_cache: dict = {}
@@ -267,7 +270,9 @@ class RobotServer:
 
     # ------------------------------------------------------------------ time and watchdog
     def _commanding(self, now: float) -> bool:
-        return self.controller is not None and now - self._last_msg < IDLE_AFTER_S or not self.holding
+        """Keep the time running while a client controls the robot, and for BRAKE_S after any hold."""
+        active = self.controller is not None and now - self._last_msg < IDLE_AFTER_S
+        return active or not self.holding or now - self._hold_t < BRAKE_S
 
     def _housekeeping(self, now: float) -> None:
         if self._estop_request is not None:
@@ -296,6 +301,7 @@ class RobotServer:
             self.hold_events.append((now, now - self._last_fresh))
             self.log(f"hold: {why}")
         self.holding = True
+        self._hold_t = now
         self._call("hold")
 
     def _tick(self, now: float) -> None:
