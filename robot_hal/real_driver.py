@@ -179,7 +179,9 @@ class RealRobotDriver(RobotInterface):
 
     # ------------------------------------------------------------------ RobotInterface
     def reset(self, home: np.ndarray | None = None) -> Observation:
-        """Connect (first time), re-sync the servo to the measured state, ramp to `home` and settle."""
+        """Connect (first time), re-sync the servo to the measured state, ramp to `home` and settle.
+        With the servo on the robot: the robot goes to `home` itself (None: the robot's own home — the
+        scenario episode's start pose on a twin server) and the driver syncs its safety state to it."""
         self._require_ready("reset")
         home_given = home
         if home is None:
