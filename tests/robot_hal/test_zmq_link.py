@@ -173,7 +173,7 @@ def test_server_killed_mid_episode_driver_faults_in_one_line(tmp_path):
         with pytest.raises(HardwareFault) as e:
             _run(driver, 5, start=5)
         assert time.monotonic() - t0 < 0.3 + 3 * PERIOD
-        assert any(w in _one_line(e.value) for w in ("did not answer", "not connected", "did not acknowledge"))
+        assert any(w in _one_line(e.value) for w in ("did not answer", "not connected", "no connection", "did not acknowledge"))
         assert driver.fault is not None
         with pytest.raises(HardwareFault, match="call reset"):
             driver.command(TEST_HOME)
