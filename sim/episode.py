@@ -8,6 +8,16 @@
 The loop is robot_hal.loop.run_episode (observe -> policy -> safety -> ruckig servo -> twin at
 10 Hz); this module only adds the task's stage checks after every control step and an optional
 per-step callback (`on_step(t, obs, action, result, flags)`) for recording datasets or videos.
+
+What the task adds to the loop lives in one place, `TaskSteps`, used by `run_task_episode` (the
+loop calls the policy) and by `sim.envs` (a Gymnasium caller owns the loop and hands in targets):
+
+    steps = TaskSteps(world)
+    obs = steps.reset()                        # flags cleared, robot at the task's start pose
+    obs, res, flags = steps.step(target)       # robot.command(target) -> task.update() -> observe()
+
+`scenario_world(spec, render)` builds the World of one scenario episode (`sim.scenario.EpisodeSpec`),
+the same for the sweep runner (`sim.rollout`) and the Gymnasium environments.
 """
 from __future__ import annotations
 
@@ -16,8 +26,9 @@ from typing import Callable
 
 import numpy as np
 
+from robot_hal.interface import CommandResult, Observation
 from robot_hal.loop import EpisodeLog, Policy, run_episode
-from sim.world import World
+from sim.world import World, WorldConfig
 
 
 @dataclass
@@ -39,17 +50,52 @@ class TaskEpisode:
         return {n: bool(f) for n, f in zip(self.stage_names, self.final_flags)}
 
 
+class TaskSteps:
+    """The task's part of an episode, one control step at a time (see the module docstring).
+
+    `home()` clears the stage flags and returns the start pose the robot is reset to;
+    `after_command()` evaluates the stages once the robot has moved for one control period."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+
+    def home(self) -> np.ndarray:
+        self.world.task.flags[:] = False
+        return self.world.task.start_pose()
+
+    def after_command(self) -> np.ndarray:
+        """(K,) bool stage flags after this control step (an owned copy)."""
+        return self.world.task.update().copy()
+
+    def reset(self) -> Observation:
+        return self.world.robot.reset(self.home())
+
+    def step(self, target: np.ndarray | None) -> tuple[Observation, CommandResult, np.ndarray]:
+        """The loop's order for one period: command (safety -> servo -> twin), stages, observe."""
+        res = self.world.robot.command(target)
+        flags = self.after_command()
+        return self.world.robot.observe(), res, flags
+
+
+def scenario_world(spec, render: bool = True) -> World:
+    """The World of one scenario episode: its task seed, start, target settings and visual conditions."""
+    from sim.tasks import TaskConfig
+
+    return World(WorldConfig(task=spec.task, seed=spec.seed, task_config=TaskConfig(**spec.task_config_kwargs()),
+                             visual=spec, render=render))
+
+
 def run_task_episode(world: World, policy: Policy, horizon: int, on_step: Callable | None = None) -> TaskEpisode:
     """Reset the world, run `horizon` control steps of `policy`, evaluate stages after each step."""
     task = world.task
+    steps = TaskSteps(world)
     flags: list[np.ndarray] = []
 
     def _on_step(t, obs, action, res):
-        f = task.update().copy()
+        f = steps.after_command()
         flags.append(f)
         if on_step is not None:
             on_step(t, obs, action, res, f)
 
-    world.task.flags[:] = False
-    log = run_episode(world.robot, policy, horizon, home=task.start_pose(), on_step=_on_step)
+    log = run_episode(world.robot, policy, horizon, home=steps.home(), on_step=_on_step)
     return TaskEpisode(task=task.name, stage_names=tuple(task.stage_names), flags=np.array(flags, dtype=bool).reshape(-1, len(task.stage_names)), log=log)

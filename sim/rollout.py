@@ -64,9 +64,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
     target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
     (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
-    from sim.episode import run_task_episode
-    from sim.tasks import TaskConfig
-    from sim.world import World, WorldConfig
+    from sim.episode import run_task_episode, scenario_world
 
     t0 = time.perf_counter()
     frames: list[np.ndarray] = []
@@ -76,8 +74,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
 
     # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
     render = policy_ref != "expert" or video_path is not None
-    with World(WorldConfig(task=spec.task, seed=spec.seed, task_config=TaskConfig(**spec.task_config_kwargs()),
-                           visual=spec, render=render)) as world:
+    with scenario_world(spec, render=render) as world:
         policy = make_policy(policy_ref, world, base)
 
         def on_step(t, obs, action, res, flags):
