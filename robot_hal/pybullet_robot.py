@@ -43,6 +43,7 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from robot_hal.bullet import connect
 from robot_hal.interface import ARM_DOF, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
 from robot_hal.servo import RuckigServo, Setpoint
@@ -152,7 +153,7 @@ class PyBulletRobot(RobotInterface):
         self._owns_client = client is None
         self._egl_plugin: int | None = None
         if client is None:
-            client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+            client = connect(gui=gui)
             if settings.renderer == "egl" and self.render:
                 self._egl_plugin = load_egl_renderer(client)  # before any body: it syncs bodies as they load
             client.setGravity(0, 0, -9.81)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.dataset import SCHEMA_VERSION, Episode, episode_path, list_episodes, write_episode
-from sim.progress import Progress
+from sim.progress import progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TaskConfig
 
 HORIZON = 150
@@ -141,7 +141,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     def successes() -> int:
         return sum(1 for ok in done.values() if ok)
 
-    bar = Progress(episodes, f"collect {task}", initial=min(successes(), episodes)) if not quiet else None
+    bar = progress(episodes, f"collect {task}", initial=min(successes(), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
     next_attempt = 0
     with open(out / ATTEMPTS_FILE, "a") as log, ProcessPoolExecutor(
@@ -165,12 +165,12 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                 log.write(json.dumps(r.__dict__) + "\n")
                 log.flush()
                 os.fsync(log.fileno())
-                if bar and r.success:
-                    bar.update(1, note=f"attempt {r.attempt} ok ({r.wall_s:.1f}s)")
-                elif bar:
-                    bar.update(0, note=f"attempt {r.attempt} FAILED {r.stages}")
-    if bar:
-        bar.close()
+                if r.success:
+                    bar.set_postfix_str(f"attempt {r.attempt} ok ({r.wall_s:.1f}s)", refresh=False)
+                    bar.update(1)
+                else:  # shown at once: failures are rare and worth a line
+                    bar.set_postfix_str(f"attempt {r.attempt} FAILED {r.stages}")
+    bar.close()
     # the dataset is the `episodes` successful attempts with the smallest indices
     kept = sorted(a for a, ok in done.items() if ok)
     for extra in kept[episodes:]:

@@ -18,7 +18,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from sim.progress import Progress
+from sim.progress import progress
 from sim.report import EPISODES_FILE, load_episodes, write_report
 from sim.scenario import EpisodeSpec, ScenarioError, load_sweep
 
@@ -100,7 +100,7 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
     jobs = sweep_jobs(sweep)
     todo = [j for j in jobs if j.key not in done]
     workers = workers or os.cpu_count() or 1
-    bar = None if quiet else Progress(len(jobs), f"sweep {sweep.name}", initial=len(jobs) - len(todo))
+    bar = progress(len(jobs), f"sweep {sweep.name}", initial=len(jobs) - len(todo), unit="ep", disable=quiet)
     video_dir = out / "videos"
     base = str(Path(sweep_path).resolve().parent)
     with open(log_path, "a") as log, ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
@@ -126,12 +126,11 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
                 os.fsync(log.fileno())
-                if bar:
-                    bar.update(1, note=f"{job.spec.task}/{job.spec.scenario}/{job.policy_name} #{job.spec.episode}: "
-                                       f"{'ok' if rec['success'] else 'fail'}")
+                bar.set_postfix_str(f"{job.spec.task}/{job.spec.scenario}/{job.policy_name} #{job.spec.episode}: "
+                                    f"{'ok' if rec['success'] else 'fail'}", refresh=False)
+                bar.update(1)
                 nxt = next(it, None)
                 if nxt is not None:
                     submit(nxt)
-    if bar:
-        bar.close()
+    bar.close()
     return write_report(out, title=title or f"Sweep {sweep.name}")

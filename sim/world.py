@@ -21,6 +21,7 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from robot_hal.bullet import connect
 from robot_hal.interface import Observation
 from robot_hal.pybullet_robot import PyBulletRobot
 from sim.tasks import TASK_REGISTRY, TableFrame, TaskConfig
@@ -52,8 +53,7 @@ class WorldConfig:
 class World:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
-        mode = pybullet.GUI if config.gui else pybullet.DIRECT
-        self.client = bullet_client.BulletClient(connection_mode=mode)
+        self.client = connect(gui=config.gui)
         c = self.client
         task_cls = TASK_REGISTRY[config.task]
         if getattr(task_cls, "needs_deformable_world", False):
