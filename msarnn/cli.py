@@ -4,6 +4,7 @@
     msarnn demo                                   # the main job: a short sweep on the headless twin
     msarnn collect --task place_coffee --episodes 54 --out data/place_coffee --workers 2
     msarnn view data/place_coffee/episode_000000.npz --out strip.png
+    msarnn export-dataset --data data/place_coffee --format lerobot --out exports/place_coffee
     msarnn train --data data/place_coffee --out runs/place_coffee --recipe cpu
     msarnn eval --policy expert --scenario scenarios/place_coffee/nominal.toml --episodes 5
     msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2
@@ -82,6 +83,14 @@ def _cmd_check_data(args) -> int:
     return 1 if problems else 0
 
 
+def _cmd_export_dataset(args) -> int:
+    from sim.lerobot_format import export_lerobot
+
+    summary = export_lerobot(args.data, args.out, codec=args.codec, crf=args.crf)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="msarnn", description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n")[1],
@@ -116,6 +125,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "check-data", "validate every episode file of a dataset folder", "msarnn check-data data/place_coffee")
     p.add_argument("data")
     p.set_defaults(func=_cmd_check_data)
+
+    from sim.lerobot_format import CODECS, FORMATS
+
+    p = _sub(sub, "export-dataset", "write a dataset folder as a LeRobot v3.0 dataset (parquet + mp4; docs/datasets.md)",
+             "msarnn export-dataset --data data/take_kettle --format lerobot --out exports/take_kettle")
+    p.add_argument("--data", required=True, metavar="DIR", help="folder of episode_*.npz files (one task)")
+    p.add_argument("--format", required=True, choices=FORMATS)
+    p.add_argument("--out", required=True, metavar="OUT", help="dataset folder to create (must not exist or be empty)")
+    p.add_argument("--codec", default="h264", choices=sorted(CODECS),
+                   help="h264: lossless YUV 4:4:4 (default); av1: LeRobot's defaults (yuv420p, crf 30), smaller, lossy")
+    p.add_argument("--crf", type=int, default=None, help="override the codec's constant rate factor")
+    p.set_defaults(func=_cmd_export_dataset)
 
     from msarnn.train import add_cli as add_train_cli
 

@@ -172,7 +172,14 @@ def episode_to_tensors(left: np.ndarray, right: np.ndarray, height: int, width: 
 
 def load_episodes(data_dir: str | Path, height: int, width: int,
                   log: Callable[[str], None] | None = None, min_length: int = 3) -> EpisodeData:
-    """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA)."""
+    """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA). A LeRobot v3.0
+    folder (meta/info.json) is read by msarnn.data_lerobot instead."""
+    from sim.lerobot_format import is_lerobot_dataset
+
+    if is_lerobot_dataset(data_dir):
+        from msarnn.data_lerobot import load_lerobot_episodes
+
+        return load_lerobot_episodes(data_dir, height, width, log=log, min_length=min_length)
     files = list_episodes(data_dir)
     images, motor, names = [], [], []
     for k, path in enumerate(files):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import io
 import math
 import sys
@@ -44,6 +45,7 @@ from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, 
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.model import MSARNN
 from sim.atomic import atomic_write_text
+from sim.progress import log_above, progress
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
@@ -67,7 +69,10 @@ class TrainResult:
 def dataset_task(data_dir: str | Path) -> str | None:
     """The task the episodes in `data_dir` demonstrate (from the first episode's metadata), or None."""
     from sim.dataset import list_episodes, read_meta
+    from sim.lerobot_format import is_lerobot_dataset, lerobot_task
 
+    if is_lerobot_dataset(data_dir):
+        return lerobot_task(data_dir)
     files = list_episodes(data_dir)
     return read_meta(files[0]).get("task") if files else None
 
@@ -107,21 +112,6 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device)
         weight += w
     model.train(was_training)
     return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
-
-
-class Progress:
-    """A one-line text progress bar printed every few steps (no terminal control codes)."""
-
-    def __init__(self, total: int, log: Callable[[str], None], width: int = 20):
-        self.total, self.log, self.width = total, log, width
-
-    def show(self, step: int, sec_per_step: float, text: str) -> None:
-        frac = step / self.total
-        filled = int(round(frac * self.width))
-        eta = max(0.0, (self.total - step) * sec_per_step)
-        eta_s = f"{int(eta // 3600)}h{int(eta % 3600 // 60):02d}m" if eta >= 3600 else f"{int(eta // 60)}m{int(eta % 60):02d}s"
-        self.log(f"step {step:>6}/{self.total} [{'#' * filled}{'.' * (self.width - filled)}] {100 * frac:5.1f}% "
-                 f"{sec_per_step:6.2f} s/step ETA {eta_s} | {text}")
 
 
 class LossLog:
@@ -180,8 +170,10 @@ def _config_diff(a: TrainConfig, b: TrainConfig) -> list[str]:
 
 
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
-          on_step: StepCallback | None = None, log: Callable[[str], None] = print) -> TrainResult:
-    """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never"."""
+          on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
+    """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
+    `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
+    (sim.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA."""
     cfg = validate(cfg)
     run_dir = Path(run_dir)
     existing = ckpt_io.step_checkpoints(run_dir)
@@ -242,7 +234,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                  "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx]}
     losses = LossLog(run_dir, start)
-    progress = Progress(cfg.optim.steps, log)
+    bar = progress(cfg.optim.steps, "train", initial=start, unit="step", disable=quiet)
+    log = functools.partial(log_above, log)  # text lines go above a live bar (on a terminal)
     train_metrics: dict = {}
     val_metrics: dict = {}
     last_saved = start if restored is not None else -1
@@ -276,8 +269,10 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             t_window, steps_in_window = time.perf_counter(), 0
             losses.add({"step": done, "split": "train", **train_metrics, "sec_per_step": f"{sec:.4f}",
                         "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
-            progress.show(done, sec, f"loss {loss_value:.4g} L_j {train_metrics['joint']:.4g} "
-                                     f"L_p {train_metrics['points']:.3g} α {alpha:.2g} lr {lr:.2g}")
+            bar.set_postfix_str(f"loss {loss_value:.4g}", refresh=False)
+            log(f"step {done:>6}/{cfg.optim.steps} {sec:6.2f} s/step | loss {loss_value:.4g} "
+                f"L_j {train_metrics['joint']:.4g} L_p {train_metrics['points']:.3g} α {alpha:.2g} lr {lr:.2g}")
+        bar.update(1)
         if val_idx and (done % cfg.run.val_every == 0 or done == cfg.optim.steps):
             val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
                                    alpha, cfg.optim.smooth_weight, device)
@@ -294,6 +289,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         if on_step is not None:
             on_step(done, train_metrics)
 
+    bar.close()
     if last_saved < cfg.optim.steps:  # resumed a finished run, or steps lowered below the checkpoint
         final = ckpt_io.step_checkpoints(run_dir)[-1]
     else:
@@ -325,7 +321,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("train", help="train MSARNN on demonstration episodes",
                               description="Train the stereo MSARNN policy (or an ablation) on episode_*.npz files.",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", required=True, metavar="DIR", help="folder of episode_*.npz files")
+    p.add_argument("--data", required=True, metavar="DIR",
+                   help="folder of episode_*.npz files, or a LeRobot v3.0 dataset (msarnn export-dataset)")
     p.add_argument("--out", required=True, metavar="RUN", help="run folder (created; resumed when it holds a checkpoint)")
     p.add_argument("--config", metavar="FILE", help="TOML config overriding the recipe (see configs/)")
     p.add_argument("--recipe", choices=list(RECIPES), help="named recipe (default: paper with CUDA, else cpu)")
