@@ -154,8 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
     p.set_defaults(func=_cmd_eval)
 
-    p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool; resumable; writes the report",
-             "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume")
+    p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool or Ray; resumable; writes the report",
+             "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume\n"
+             "  msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --backend ray --address auto --resume")
     p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
@@ -166,6 +167,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only these policies of the sweep (comma-separated names)")
     p.add_argument("--traces", action="store_true",
                    help="also write per-step points and motor-LSTM states to OUT/traces/*.npz (for `msarnn pca`)")
+    p.add_argument("--backend", choices=["pool", "ray"], default="pool",
+                   help="pool: worker processes on this machine (default); ray: Ray tasks (pip install -e '.[ray]')")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="--backend ray: a running cluster ('auto' on one of its nodes, or ray://HOST:10001); "
+                        "default: start a local Ray instance")
     p.set_defaults(func=_cmd_sweep)
 
     p = _sub(sub, "report", "write report.md (k/n, rate, 99%% Wilson CI per stage), report.png and summary.json",
@@ -222,7 +228,8 @@ def _cmd_sweep(args) -> int:
 
     names = [n.strip() for n in args.policies.split(",") if n.strip()] if args.policies else None
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
-                     videos=args.videos, policies=names, traces=args.traces)
+                     videos=args.videos, policies=names, traces=args.traces, backend=args.backend,
+                     address=args.address)
     _print_rows(rows, args.out)
     print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
     return 0
@@ -297,9 +304,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from msarnn.config import ConfigError
     from robot_hal.urdf_spec import UrdfError
     from sim.dataset import DatasetError
+    from sim.ray_backend import RayUnavailable
     from sim.scenario import ScenarioError
 
-    return (ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError)
+    return (RayUnavailable, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, FileExistsError, FileNotFoundError)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,16 @@
-"""Sweeps: scenarios × policies × episodes on a process pool, resumable, one twin per worker.
+"""Sweeps: scenarios × policies × episodes on a process pool (or Ray), resumable, one twin per worker.
 
     rows = run_sweep("scenarios/sweeps/table3.toml", out="runs/table3", workers=2, resume=False)
+    rows = run_sweep(..., backend="ray", address=None)   # the same jobs as Ray tasks (sim.ray_backend)
 
 Each finished episode is appended to `OUT/episodes.jsonl` (flushed and fsynced) as it finishes;
 `OUT/sweep.json` records the resolved sweep. A killed sweep restarted with `resume=True` runs only
 the episodes not yet recorded — keyed by (task, condition, policy, episode) — and, since every
 episode is a pure function of its scenario seed and index, ends with the same results as an
 uninterrupted sweep. At the end the report (`sim.report.write_report`) is written: report.md,
-report.png, summary.json.
+report.png, summary.json. Backends: "pool" (default; a spawn-context ProcessPoolExecutor on this
+machine) or "ray" (`sim.ray_backend.RayExecutor`: local Ray, or the cluster at `address`); only
+where the jobs run differs — records, episodes.jsonl and resume are the same code.
 """
 from __future__ import annotations
 
@@ -21,6 +24,8 @@ from pathlib import Path
 from sim.progress import progress
 from sim.report import EPISODES_FILE, load_episodes, write_report
 from sim.scenario import EpisodeSpec, ScenarioError, load_sweep
+
+BACKENDS = ("pool", "ray")
 
 
 @dataclass(frozen=True)
@@ -74,11 +79,18 @@ def select_policies(sweep, names: list[str] | None):
 
 def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: bool = False,
               episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None,
-              policies: list[str] | None = None, traces: bool = False):
+              policies: list[str] | None = None, traces: bool = False, backend: str = "pool",
+              address: str | None = None):
     """Run (or resume) a sweep (a file path or a loaded `sim.scenario.Sweep`) into `out`;
     `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos; `policies`
     restricts the run to the named policies (the report covers every record in `out`); `traces`
-    writes each episode's per-step arrays (points, motor-LSTM state) to OUT/traces/<episode>.npz."""
+    writes each episode's per-step arrays (points, motor-LSTM state) to OUT/traces/<episode>.npz.
+    `backend` "pool" or "ray"; `address` (Ray only): None starts a local Ray instance, "auto" or
+    "ray://HOST:10001" joins a cluster; `workers` then defaults to the CPUs Ray reports."""
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend {backend!r}: allowed {list(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"--address {address!r} is for --backend ray only")
     sweep = load_sweep(sweep_path) if isinstance(sweep_path, (str, Path)) else sweep_path
     sweep = select_policies(sweep, policies)
     sweep_path = sweep.path
@@ -99,11 +111,18 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
     done = {_key(r) for r in load_episodes(out)} if log_path.exists() else set()
     jobs = sweep_jobs(sweep)
     todo = [j for j in jobs if j.key not in done]
-    workers = workers or os.cpu_count() or 1
+    if backend == "ray":
+        from sim.ray_backend import RayExecutor
+
+        executor = RayExecutor(address=address, num_cpus=workers)
+        workers = workers or executor.workers
+    else:
+        workers = workers or os.cpu_count() or 1
+        executor = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     bar = progress(len(jobs), f"sweep {sweep.name}", initial=len(jobs) - len(todo), unit="ep", disable=quiet)
     video_dir = out / "videos"
     base = str(Path(sweep_path).resolve().parent)
-    with open(log_path, "a") as log, ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    with open(log_path, "a") as log, executor as pool:
         pending = {}
         it = iter(todo)
         position = {j.key: n for n, j in enumerate(jobs)}
