@@ -4,6 +4,7 @@
     msarnn demo                                   # the main job: a short sweep on the headless twin
     msarnn collect --task place_coffee --episodes 54 --out data/place_coffee --workers 2
     msarnn view data/place_coffee/episode_000000.npz --out strip.png
+    msarnn export-dataset --data data/place_coffee --format lerobot --out exports/place_coffee
     msarnn train --data data/place_coffee --out runs/place_coffee --recipe cpu
     msarnn eval --policy expert --scenario scenarios/place_coffee/nominal.toml --episodes 5
     msarnn serve-twin --scenario scenarios/take_kettle/nominal.toml    # the twin as a robot on tcp://127.0.0.1:5555
@@ -100,6 +101,14 @@ def _cmd_check_data(args) -> int:
     return 1 if problems else 0
 
 
+def _cmd_export_dataset(args) -> int:
+    from sim.lerobot_format import export_lerobot
+
+    summary = export_lerobot(args.data, args.out, codec=args.codec, crf=args.crf)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="msarnn", description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n")[1],
@@ -142,6 +151,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("data")
     p.set_defaults(func=_cmd_check_data)
 
+    from sim.lerobot_format import CODECS, FORMATS
+
+    p = _sub(sub, "export-dataset", "write a dataset folder as a LeRobot v3.0 dataset (parquet + mp4; docs/datasets.md)",
+             "msarnn export-dataset --data data/take_kettle --format lerobot --out exports/take_kettle")
+    p.add_argument("--data", required=True, metavar="DIR", help="folder of episode_*.npz files (one task)")
+    p.add_argument("--format", required=True, choices=FORMATS)
+    p.add_argument("--out", required=True, metavar="OUT", help="dataset folder to create (must not exist or be empty)")
+    p.add_argument("--codec", default="h264", choices=sorted(CODECS),
+                   help="h264: lossless YUV 4:4:4 (default); av1: LeRobot's defaults (yuv420p, crf 30), smaller, lossy")
+    p.add_argument("--crf", type=int, default=None, help="override the codec's constant rate factor")
+    p.set_defaults(func=_cmd_export_dataset)
+
     from msarnn.train import add_cli as add_train_cli
 
     add_train_cli(sub)
@@ -177,8 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("folder")
     p.set_defaults(func=_cmd_make_keys)
 
-    p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool; resumable; writes the report",
-             "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume")
+    p = _sub(sub, "sweep", "run a sweep (scenarios × policies) on a process pool or Ray; resumable; writes the report",
+             "msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --workers 2 --resume\n"
+             "  msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --backend ray --address auto --resume")
     p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
@@ -190,6 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only these policies of the sweep (comma-separated names)")
     p.add_argument("--traces", action="store_true",
                    help="also write per-step points and motor-LSTM states to OUT/traces/*.npz (for `msarnn pca`)")
+    p.add_argument("--backend", choices=["pool", "ray"], default="pool",
+                   help="pool: worker processes on this machine (default); ray: Ray tasks (pip install -e '.[ray]')")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="--backend ray: a running cluster ('auto' on one of its nodes, or ray://HOST:10001); "
+                        "default: start a local Ray instance")
     p.set_defaults(func=_cmd_sweep)
 
     p = _sub(sub, "report", "write report.md (k/n, rate, 99% Wilson CI per stage), report.png and summary.json",
@@ -321,7 +348,8 @@ def _cmd_sweep(args) -> int:
 
     _prepare_out(Path(args.out), args, "sweep")
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
-                     videos=args.videos, policies=args.policies, traces=args.traces)
+                     videos=args.videos, policies=args.policies, traces=args.traces, backend=args.backend,
+                     address=args.address)
     _print_rows(rows, args.out)
     print(f"report: {Path(args.out) / 'report.md'}  chart: {Path(args.out) / 'report.png'}")
     return 0
@@ -443,9 +471,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from robot_hal.urdf_spec import UrdfError
     from robot_hal.zmq_keys import SecurityError
     from sim.dataset import DatasetError
+    from sim.ray_backend import RayUnavailable
     from sim.scenario import ScenarioError
 
-    return (InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
+    return (RayUnavailable, InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
             SecurityError, HardwareFault, HardwareNotConfigured, TransportError)
 
 
