@@ -249,6 +249,7 @@ def _cmd_serve_twin(args) -> int:
                          log=lambda line: print(f"serve-twin: {line}", flush=True))
     signal.signal(signal.SIGUSR1, lambda *_: server.engage_estop("e-stop engaged (SIGUSR1)"))
     signal.signal(signal.SIGUSR2, lambda *_: server.release_estop())
+    signal.signal(signal.SIGTERM, lambda *_: server.shutdown())  # stop cleanly: hold, close, print the counters
     print(f"serve-twin: scenario {scn.name} ({scn.task}, {scn.episodes} episodes, one per reset) on {server.address}"
           f"{' with CURVE' if server.secure else ' (loopback, no keys)'}; twin-only: stages, expert; "
           f"e-stop: kill -USR1 {__import__('os').getpid()}, release: -USR2; Ctrl-C stops", flush=True)
