@@ -38,7 +38,7 @@ def rows_of(run: Path) -> dict:
 def table3(run: Path, policy: str) -> list[str]:
     rows = rows_of(run)
     conds = ("nominal",) + DISTURBANCES
-    out = ["| task | no disturbance (50) | visual distractor (30) | low light (30) | unseen background (30) | disturbances pooled |",
+    out = ["| task | no disturbance | visual distractor | low light | unseen background | disturbances pooled |",
            "|---|---|---|---|---|---|"]
     allrows, dist = [], []
     for t in TASKS:
