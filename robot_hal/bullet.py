@@ -7,8 +7,10 @@ PyBullet's C library prints "pybullet build time: ..." to standard error when th
 imported and "argv[0]=" to standard output on every connect (file descriptors 2 and 1, below
 Python's sys.stderr / sys.stdout). `quiet_fd(fd)` points that descriptor at the null device around
 the one call, after flushing Python's and C's buffers so nothing else is lost or reordered. The
-packages `sim` and `robot_hal` import PyBullet through this module first, so the build-time line
-never appears.
+twin's modules import PyBullet through this module first (`from robot_hal.bullet import pybullet`
+in sim/world.py and robot_hal/pybullet_robot.py; sim/tasks/__init__.py before any task module), so
+the build-time line never appears; modules that need no physics (kinematics, datasets) still do
+not load PyBullet at all.
 """
 from __future__ import annotations
 

@@ -40,10 +40,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
 
-from robot_hal.bullet import connect
+from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
 from robot_hal.interface import ARM_DOF, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
 from robot_hal.servo import RuckigServo, Setpoint

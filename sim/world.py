@@ -18,10 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
 
-from robot_hal.bullet import connect
+from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
 from robot_hal.interface import Observation
 from robot_hal.pybullet_robot import PyBulletRobot
 from sim.tasks import TASK_REGISTRY, TableFrame, TaskConfig

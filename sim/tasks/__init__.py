@@ -1,6 +1,7 @@
 """Tasks of the twin. Importing this package registers every task module listed in `_TASK_MODULES`."""
 from importlib import import_module
 
+import robot_hal.bullet  # noqa: F401  (the task modules' `import pybullet` then finds it loaded, without its banner)
 from sim.tasks.base import TASK_REGISTRY, TAUGHT_LATERAL, UNSEEN_LATERAL, TableFrame, Task, TaskConfig, register
 
 _TASK_MODULES = ("place_coffee", "open_microwave", "take_kettle", "retrieve_clothing")

@@ -1,8 +1,4 @@
 """`msarnn train --data` accepts a LeRobot v3.0 folder: the same episodes, names and motor data as the .npz folder."""
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 from conftest import tiny_train_config
 
@@ -10,8 +6,6 @@ from msarnn.checkpoint import load_checkpoint
 from msarnn.data import load_episodes
 from msarnn.train import dataset_task, train
 from sim.lerobot_format import export_lerobot
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_lerobot_folder_loads_like_the_npz_folder_and_trains(dataset_dir, tmp_path):
@@ -30,13 +24,13 @@ def test_a_lerobot_folder_loads_like_the_npz_folder_and_trains(dataset_dir, tmp_
     assert meta["data"]["task"] == "synthetic" and len(meta["data"]["train_episodes"]) == 3
 
 
-def test_export_dataset_cli(dataset_dir, tmp_path):
+def test_export_dataset_cli(dataset_dir, tmp_path, capsys):
+    from msarnn.cli import main
+
     out = tmp_path / "exp"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "msarnn.cli", *a], cwd=ROOT, capture_output=True,  # noqa: E731
-                                    text=True, timeout=120)
-    r = run("export-dataset", "--data", str(dataset_dir), "--format", "lerobot", "--out", str(out))
-    assert r.returncode == 0, r.stderr
-    assert '"episodes": 4' in r.stdout and (out / "meta" / "info.json").is_file()
-    r = run("export-dataset", "--data", str(dataset_dir), "--format", "lerobot", "--out", str(out))
-    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+    args = ["export-dataset", "--data", str(dataset_dir), "--format", "lerobot", "--out", str(out)]
+    assert main(args) == 0
+    assert '"episodes": 4' in capsys.readouterr().out and (out / "meta" / "info.json").is_file()
+    assert main(args) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
         f"msarnn export-dataset: error: --out {out}: exists and is not empty; choose another folder"]
