@@ -133,9 +133,18 @@ def curve_table(run: Path) -> list[str]:
     if meta.exists():
         info = json.loads(meta.read_text())
         with open(Path(info["run"]) / "losses.csv", newline="") as f:
-            for r in csv.DictReader(f):
-                if r["split"] == "train" and r["elapsed_s"]:
-                    minutes[int(r["step"])] = float(r["elapsed_s"]) / 60
+            train = [r for r in csv.DictReader(f) if r["split"] == "train" and r["sec_per_step"]]
+        # cumulative logged step time (elapsed_s restarts with each resumed session)
+        total, prev, cum = 0.0, 0, []
+        for r in train:
+            step = int(r["step"])
+            total += float(r["sec_per_step"]) * (step - prev)
+            prev = step
+            cum.append((step, total / 60))
+        for s in {int(p.split("_")[-1]) for p in (r.policy for r in rows) if p.split("_")[-1].isdigit()}:
+            below = [m for st, m in cum if st <= s]
+            if below:
+                minutes[s] = below[-1]
     out = ["| checkpoint step | training minutes | condition | final stage (k/n, 99% CI) |", "|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r.policy, r.condition)):
         step = int(r.policy.split("_")[-1]) if r.policy.split("_")[-1].isdigit() else None
