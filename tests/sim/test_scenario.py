@@ -68,7 +68,9 @@ def test_builtin_sweeps_cover_the_papers_tables():
     dist = load_sweep(SCEN / "sweeps" / "distance.toml")
     assert {(s.task, s.start.distance.lo) for s in dist.scenarios} == {(t, d) for t in TASKS for d in (0.5, 1.0, 1.5)}
     abl = load_sweep(SCEN / "sweeps" / "ablations.toml")
-    assert [p.name for p in abl.policies] == ["msa", "sa", "mono"] and len({s.task for s in abl.scenarios}) == 2
+    assert [p.name for p in abl.policies] == ["msa", "sa", "mono"]
+    for task in {s.task for s in abl.scenarios}:   # every ablation it names is shipped
+        assert all((SCEN.parent / p.for_task(task) / "checkpoint.json").exists() for p in abl.policies), task
     assert all(s.episodes == 30 for s in dist.scenarios)
     demo = load_sweep(SCEN / "sweeps" / "demo.toml")
     assert len(demo.scenarios) == 16 and all(s.episodes == 2 for s in demo.scenarios)
