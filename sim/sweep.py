@@ -18,9 +18,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from sim.errors import InputError
 from sim.progress import Progress
 from sim.report import EPISODES_FILE, load_episodes, write_report
-from sim.errors import InputError
 from sim.scenario import EpisodeSpec, ScenarioError, load_sweep
 
 
