@@ -251,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
              "msarnn demo --out runs/demo --workers 2")
-    p.add_argument("--out", default="runs/demo", help="run folder (default runs/demo)")
+    p.add_argument("--out", default=None,
+                   help="run folder (default: runs/demo, or runs/demo-2, -3, ... when that already holds a run)")
     p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
     p.add_argument("--sweep", default=None, help="sweep file (default: scenarios/sweeps/demo.toml)")
     p.add_argument("--overwrite", action="store_true",
@@ -403,8 +404,9 @@ def _cmd_demo(args) -> int:
     from sim.sweep import run_sweep
 
     sweeps = demo_sweeps(args.sweep)
-    out = Path(args.out)
+    out = Path(args.out) if args.out is not None else _fresh_demo_folder(Path("runs"), resume=args.resume)
     _prepare_out(out, args, "demo")
+    print(f"msarnn demo: writing to {out}")
     for sw in sweeps:
         tasks = sorted({s.task for s in sw.scenarios})
         print(f"msarnn demo: {sw.policies[0].name} on {len(sw.scenarios)} scenarios ({', '.join(tasks)}), "
@@ -420,6 +422,18 @@ def _cmd_demo(args) -> int:
     for v in videos:
         print(f"video:  {v}")
     return 0
+
+
+def _fresh_demo_folder(root: Path, resume: bool = False) -> Path:
+    """The demo's default folder: runs/demo, or the first runs/demo-N that holds no run yet, so running
+    the README's main command again never deletes nor refuses (with --resume: the newest one)."""
+    from sim.report import EPISODES_FILE
+
+    candidates = [root / "demo"] + [root / f"demo-{n}" for n in range(2, 10_000)]
+    used = [c for c in candidates if (c / EPISODES_FILE).exists()]
+    if resume and used:
+        return used[-1]
+    return next(c for c in candidates if not (c / EPISODES_FILE).exists())
 
 
 def _prepare_out(out: Path, args, command: str) -> None:

@@ -213,7 +213,7 @@ def closed_loop(policy_ref: str, task: str, episodes: int, workers: int, scenari
     scn = load_scenario(path)
     if scn.task != task:
         raise InputError(f"{path}: scenario task {scn.task!r} but the policy's task is {task!r}")
-    specs = scn.with_episodes(episodes).episode_specs() if episodes <= scn.episodes else scn.with_episodes(episodes).episode_specs()
+    specs = scn.with_episodes(episodes).episode_specs()
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
             recs = list(pool.map(run_scenario_episode, specs, [policy_ref] * len(specs)))

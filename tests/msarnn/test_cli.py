@@ -49,3 +49,18 @@ def test_eval_robot_without_a_server_fails_in_one_line(tmp_path, capsys):
                  str(root / "scenarios/take_kettle/nominal.toml"), "--episodes", "1", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("msarnn eval: error: no connection to a robot server")
+
+
+def test_the_demo_default_folder_moves_on_instead_of_deleting_or_refusing(tmp_path):
+    from msarnn.cli import _fresh_demo_folder
+
+    assert _fresh_demo_folder(tmp_path) == tmp_path / "demo"
+    (tmp_path / "demo").mkdir()
+    (tmp_path / "demo" / "episodes.jsonl").write_text('{"x": 1}\n')
+    (tmp_path / "demo" / "notes.md").write_text("mine")
+    assert _fresh_demo_folder(tmp_path) == tmp_path / "demo-2"
+    assert (tmp_path / "demo" / "notes.md").read_text() == "mine"        # nothing touched
+    (tmp_path / "demo-2").mkdir()
+    (tmp_path / "demo-2" / "episodes.jsonl").write_text('{"x": 1}\n')
+    assert _fresh_demo_folder(tmp_path) == tmp_path / "demo-3"
+    assert _fresh_demo_folder(tmp_path, resume=True) == tmp_path / "demo-2"   # --resume: the newest run
