@@ -190,9 +190,6 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         if diffs:
             raise ConfigError(f"{run_dir}: cannot resume with a different config ({'; '.join(diffs)}); "
                               f"use another --out or the saved {run_dir / 'config.toml'}")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    save_config_toml(cfg, run_dir / "config.toml")
-
     # Device and threads (process-wide; this is the application entry point).
     device = torch.device(cfg.run.device)
     if device.type == "cuda" and not torch.cuda.is_available():
@@ -213,6 +210,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     if cfg.optim.keypoint_weight > 0 and data.keypoints is None:
         raise ConfigError(f"optim.keypoint_weight = {cfg.optim.keypoint_weight} needs keypoints_px in the episodes of "
                           f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")
+    # the data and config are valid: only now does the run folder get written
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config_toml(cfg, run_dir / "config.toml")
     sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
     log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
         f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")

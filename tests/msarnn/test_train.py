@@ -112,3 +112,13 @@ def test_cli_trains_end_to_end_in_a_subprocess(dataset_dir, tmp_path):
     assert out.returncode == 0, out.stderr
     assert "step      2/2" in out.stdout
     assert load_checkpoint(tmp_path / "r").meta["train_config"]["run"]["seed"] == 5
+
+
+def test_bad_data_leaves_no_run_folder_behind(tmp_path):
+    from msarnn.train import train
+    from sim.dataset import DatasetError
+
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DatasetError):
+        train(tiny_train_config(steps=2), tmp_path / "empty", tmp_path / "run", log=lambda s: None)
+    assert not (tmp_path / "run").exists()
