@@ -249,6 +249,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
     p.set_defaults(func=_cmd_look)
 
+    p = _sub(sub, "export", "export the online policy's step as ONNX, to deploy without torch (msarnn.onnx_export)",
+             "msarnn export --policy checkpoints/take_kettle/msa --onnx take_kettle.onnx")
+    p.add_argument("--policy", required=True, help="an MSARNN checkpoint (folder or .json)")
+    p.add_argument("--onnx", required=True, metavar="FILE", help="the .onnx file to write")
+    p.add_argument("--overwrite", action="store_true", help="replace FILE when it exists")
+    p.set_defaults(func=_cmd_export)
+
     p = _sub(sub, "demo", "the main job: a short sweep across the disturbance conditions on the headless twin",
              "msarnn demo --out runs/demo --workers 2")
     p.add_argument("--out", default=None,
@@ -396,6 +403,24 @@ def _cmd_look(args) -> int:
 
         atomic_write_text(args.out, json.dumps(report, indent=1))
         print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    try:
+        from msarnn.onnx_export import export_onnx
+        import onnx  # noqa: F401
+    except ImportError as e:
+        raise InputError(f"msarnn export needs onnx and onnxruntime ({e.name} missing): pip install -e '.[deploy]'") from None
+    from sim.rollout import resolve_checkpoint
+
+    out = Path(args.onnx)
+    if out.suffix != ".onnx":
+        raise InputError(f"--onnx {out}: allowed: a file name ending in .onnx")
+    check_new_file(out, "--onnx", args.overwrite)
+    meta = export_onnx(resolve_checkpoint(args.policy), out)
+    print(f"wrote {out} ({meta['variant']}, task {meta['task']}, input {meta['image_size'][0]}×{meta['image_size'][1]}); "
+          f"run it with msarnn.onnx_export.OnnxPolicy (onnxruntime, no torch)")
     return 0
 
 
