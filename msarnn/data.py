@@ -45,29 +45,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from msarnn.config import DataConfig
+from msarnn.preprocess import resize_images  # noqa: F401  (torch-free home; re-exported)
 from sim.dataset import DatasetError, list_episodes, load_episode
 
 STD_FLOOR = 1e-3
-
-
-def resize_images(images: np.ndarray, height: int, width: int) -> np.ndarray:
-    """(..., H0, W0, 3) uint8 → (..., height, width, 3) uint8 with cv2 INTER_AREA (copy if same size)."""
-    images = np.asarray(images)
-    if images.dtype != np.uint8 or images.ndim < 3 or images.shape[-1] != 3:
-        raise ValueError(f"images must be (..., H, W, 3) uint8, got {images.shape} {images.dtype}")
-    if images.shape[-3:-1] == (height, width):
-        return images.copy()
-    flat = images.reshape(-1, *images.shape[-3:])
-    out = np.empty((flat.shape[0], height, width, 3), dtype=np.uint8)
-    for i, img in enumerate(flat):
-        out[i] = cv2.resize(img, (width, height), interpolation=cv2.INTER_AREA)
-    return out.reshape(*images.shape[:-3], height, width, 3)
 
 
 def to_model_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
@@ -76,7 +62,7 @@ def to_model_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     return t.movedim(-1, -3).float().div_(255.0)
 
 
-from msarnn.frames import BASE, BASE_FRAMES, from_start_frame, to_start_frame  # noqa: E402,F401  (torch-free home)
+from msarnn.preprocess import BASE, BASE_FRAMES, from_start_frame, to_start_frame  # noqa: E402,F401  (torch-free home)
 
 
 @dataclass

@@ -15,8 +15,7 @@ switch, not part of the model):
 
 Everything the policy needs around the graph (image size, variant, the motor normalization and its
 base frame, N) is stored in the ONNX file's metadata (`msarnn` key, JSON), so the .onnx file is
-self-describing like a checkpoint folder. `OnnxPolicy` resizes with cv2 INTER_AREA exactly as
-`msarnn.data.resize_images` does and applies the same odometry transform (`msarnn.frames`).
+self-describing like a checkpoint folder. `OnnxPolicy` uses the same torch-free `msarnn.preprocess` as training (resize, odometry).
 """
 from __future__ import annotations
 
@@ -26,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from msarnn.frames import BASE, from_start_frame, to_start_frame
+from msarnn.preprocess import BASE, from_start_frame, resize_images, to_start_frame
 
 STATE_NAMES = ("h_left", "c_left", "h_right", "c_right", "h_motor", "c_motor", "h_high")
 META_KEY = "msarnn"
@@ -111,13 +110,8 @@ class OnnxPolicy:
         self._t = 0
 
     def _image(self, img: np.ndarray) -> np.ndarray:
-        import cv2
-
         h, w = self.meta["image_size"]
-        img = np.asarray(img)
-        if img.shape[:2] != (h, w):
-            img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-        return (img.astype(np.float32) / 255.0).transpose(2, 0, 1)[None].copy()
+        return (resize_images(img, h, w).astype(np.float32) / 255.0).transpose(2, 0, 1)[None].copy()
 
     def step(self, obs):
         from robot_hal.loop import PolicyAction
