@@ -3,7 +3,7 @@
     save_checkpoint(run / "checkpoints" / "step_00001000", model, normalizer, step=1000,
                     train_config=cfg, optimizer=opt)
     ckpt = load_checkpoint(run)                # a checkpoint folder, or a run folder (its latest)
-    model = ckpt.build_model()                 # MSARNN with the weights, eval mode
+    model = ckpt.build_model()                 # MSARNN (or a baseline, msarnn.baselines) with the weights, eval mode
     ckpt.check_model_config(expected_cfg)      # CheckpointError naming both sides on mismatch
 
 A checkpoint is one folder:
@@ -33,6 +33,7 @@ from safetensors import safe_open
 
 from msarnn.config import (VARIANTS, ConfigError, ModelConfig, TrainConfig, config_to_dict, model_config_from_dict,
                            validate)
+from msarnn.baselines import BASELINE_VARIANTS
 from msarnn.data import MotorNormalizer
 from sim.atomic import apply_umask
 from sim.errors import decode_utf8, is_finite_number
@@ -87,7 +88,7 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
     """Write a complete checkpoint folder atomically (tmp folder + rename). Returns its path."""
     directory = Path(directory)
     directory.parent.mkdir(parents=True, exist_ok=True)
-    cfg: ModelConfig = model.config
+    cfg = model.config   # ModelConfig (MSARNN) or a baseline's (msarnn.baselines.config)
     tmp = Path(tempfile.mkdtemp(prefix=directory.name + ".tmp-", dir=directory.parent))
     apply_umask(tmp, directory=True)  # mkdtemp makes 0700; a checkpoint is as readable as any file the user writes
     try:
@@ -104,8 +105,8 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
             "variant": cfg.variant,
             "image_size": [cfg.image_height, cfg.image_width],
             "num_points": cfg.num_points,
-            "hidden": {"point": cfg.point_hidden, "motor": cfg.motor_hidden,
-                       "high": 2 * cfg.point_hidden + cfg.motor_hidden},
+            **({"hidden": {"point": cfg.point_hidden, "motor": cfg.motor_hidden,
+                           "high": 2 * cfg.point_hidden + cfg.motor_hidden}} if isinstance(cfg, ModelConfig) else {}),
             "model": config_to_dict(cfg),
             "normalization": {"kind": "zscore", **normalizer.to_dict()},
             "recipe": train_config.recipe if train_config is not None else None,
@@ -197,6 +198,12 @@ class Checkpoint:
             raise CheckpointError(f"{self.path}: checkpoint does not match {what} ({detail})")
 
     def build_model(self, device: str | torch.device = "cpu"):
+        if self.model_config.variant in BASELINE_VARIANTS:
+            from msarnn.baselines import build_model
+
+            model = build_model(self.model_config)
+            load_weights(model, self)
+            return model.to(device).eval()
         from msarnn.model import MSARNN
 
         # the description's sizes are bounded at load (msarnn.config.SIZE_LIMITS), so this cannot ask for terabytes
@@ -235,8 +242,8 @@ def validate_meta(meta, f: Path) -> tuple[ModelConfig, MotorNormalizer]:
     step = meta["step"]
     if not isinstance(step, int) or isinstance(step, bool) or not 0 <= step < 2**63:
         raise bad("step", f"expected an integer >= 0, got {step!r}")
-    if meta["variant"] not in VARIANTS:
-        raise bad("variant", f"{meta['variant']!r} is not allowed; allowed: {', '.join(VARIANTS)}")
+    if meta["variant"] not in VARIANTS + BASELINE_VARIANTS:
+        raise bad("variant", f"{meta['variant']!r} is not allowed; allowed: {', '.join(VARIANTS + BASELINE_VARIANTS)}")
     for key in ("task", "recipe", "package_version", "torch_version", "point_convention"):
         if meta.get(key) is not None and not (isinstance(meta[key], str) and meta[key]):
             raise bad(key, f"expected a non-empty string or null, got {meta[key]!r}")
@@ -251,7 +258,12 @@ def validate_meta(meta, f: Path) -> tuple[ModelConfig, MotorNormalizer]:
     if not isinstance(meta["model"], dict):
         raise bad("model", f"expected an object of model settings, got {meta['model']!r}")
     try:
-        model_cfg = validate(TrainConfig(model=model_config_from_dict(meta["model"], str(f))), str(f)).model
+        if meta["variant"] in BASELINE_VARIANTS:
+            from msarnn.baselines.config import model_config_from_dict as baseline_model_config
+
+            model_cfg = baseline_model_config(meta["model"], str(f))
+        else:
+            model_cfg = validate(TrainConfig(model=model_config_from_dict(meta["model"], str(f))), str(f)).model
     except ConfigError as e:
         raise CheckpointError(str(e)) from None
     if meta["variant"] != model_cfg.variant:

@@ -318,6 +318,7 @@ EPILOG = """example:
   msarnn train --data data/take_kettle --out runs/kettle_msa --recipe cpu
   msarnn train --data data/take_kettle --out runs/kettle_sa --recipe cpu --variant sa
   msarnn train --data data/take_kettle --out runs/kettle_msa        # resumes runs/kettle_msa
+  msarnn train --data data/take_kettle --out runs/kettle_act --variant act     # baselines: act, act_ap, dp
 
 recipes: paper (the paper's Table I: Adam lr 1e-4, wd 1e-5, batch 4, 50K steps, 128x256; for a GPU)
          cpu   (32x64 input, strides 1,2,2, 50-step windows, lr 3e-3 cosine, motor-input noise,
@@ -336,7 +337,10 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="RUN", help="run folder (created; resumed when it holds a checkpoint)")
     p.add_argument("--config", metavar="FILE", help="TOML config overriding the recipe (see configs/)")
     p.add_argument("--recipe", choices=list(RECIPES), help="named recipe (default: paper with CUDA, else cpu)")
-    p.add_argument("--variant", choices=["msa", "sa", "mono"], help="model variant (default: the recipe's, msa)")
+    p.add_argument("--variant", choices=["msa", "sa", "mono", "act", "act_ap", "dp"],
+                   help="model variant (default: the recipe's, msa); act, act_ap, dp: the baselines (msarnn.baselines)")
+    p.add_argument("--msa-checkpoint", metavar="CKPT",
+                   help="act_ap only: the trained MSARNN msa checkpoint whose frozen encoder gives the attention points")
     p.add_argument("--device", choices=["cpu", "cuda"], help="default: the recipe's")
     p.add_argument("--steps", type=int, help="total optimizer steps")
     p.add_argument("--seed", type=int, help="seed for initialization, split, batch order and augmentation")
@@ -364,7 +368,26 @@ def config_from_args(args) -> TrainConfig:
     return cfg
 
 
+def is_baseline_run(args) -> bool:
+    """A baseline's run: --variant names one, the config file's `variant` does, or --out holds its checkpoints."""
+    from msarnn.baselines import BASELINE_VARIANTS
+    from msarnn.config import load_toml
+
+    if args.variant is not None:
+        return args.variant in BASELINE_VARIANTS
+    if args.config is not None:
+        return load_toml(args.config).get("variant") in BASELINE_VARIANTS
+    existing = ckpt_io.step_checkpoints(args.out)
+    return bool(existing) and ckpt_io.load_checkpoint(existing[-1]).meta.get("variant") in BASELINE_VARIANTS
+
+
 def cli_main(args) -> int:
+    if is_baseline_run(args):
+        from msarnn.baselines.train import cli_main as baseline_main
+
+        return baseline_main(args)
+    if getattr(args, "msa_checkpoint", None):
+        raise ConfigError("--msa-checkpoint is for --variant act_ap only")
     cfg = config_from_args(args)
     log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
     result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log)
