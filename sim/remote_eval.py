@@ -70,9 +70,9 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
     if policy_ref == "expert":
         policy = PrivilegedExpert(driver)
     else:
-        from sim.rollout import _load_msarnn
+        from sim.rollout import _load_policy
 
-        policy = _load_msarnn(str(resolve_checkpoint(policy_ref)))
+        policy = _load_policy(str(resolve_checkpoint(policy_ref)))
         if getattr(policy, "task", None) not in (None, scn.task):
             raise ValueError(f"checkpoint {policy_ref} was trained on task {policy.task!r}; scenario {scn.path} is {scn.task!r}")
     (out / "remote.json").write_text(json.dumps({"robot_config": str(Path(robot_config).resolve()),

@@ -7,8 +7,9 @@
 
 The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
 `sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
-A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path
-(an `msarnn.policy.MSARNNPolicy`, one CPU thread). Checkpoints are loaded once per process.
+A policy reference is "expert" (the task's scripted expert, privileged state) or a policy folder
+(a checkpoint of MSARNN or a baseline, or an adapter; msarnn.policies picks the policy class, one CPU
+thread). Policies are loaded once per process.
 """
 from __future__ import annotations
 
@@ -37,17 +38,18 @@ def resolve_checkpoint(ref: str, base: Path | None = None) -> Path:
 
 
 @functools.lru_cache(maxsize=8)
-def _load_msarnn(path: str):
-    from msarnn.policy import MSARNNPolicy
+def _load_policy(path: str):
+    from msarnn.policies import load_policy  # the registry: MSARNN, the baselines, adapters
 
-    return MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)
+    return load_policy(path)
 
 
 def make_policy(ref: str, world, base: Path | None = None):
-    """"expert" → the task's scripted expert for this world; otherwise a checkpoint path → MSARNN."""
+    """"expert" → the task's scripted expert for this world; otherwise a policy folder → the policy
+    msarnn.policies registers for it (MSARNN, ACT, ACT+AP, DP, adapters)."""
     if ref == "expert":
         return world.task.make_expert()
-    policy = _load_msarnn(str(resolve_checkpoint(ref, base)))
+    policy = _load_policy(str(resolve_checkpoint(ref, base)))
     task = getattr(policy, "task", None)
     if task not in (None, world.task.name):  # sim.sweep checks this before any episode (check_policy)
         raise ValueError(f"checkpoint {ref} was trained on task {task!r}; this scenario's task is {world.task.name!r}")
@@ -65,14 +67,13 @@ def check_policy(ref: str, task: str, base: Path | None = None, where: str = "",
     `task`. Raises FileNotFoundError or msarnn.checkpoint.CheckpointError naming the checkpoint."""
     if ref == "expert":
         return
-    from msarnn.checkpoint import CheckpointError, load_checkpoint
+    from msarnn.checkpoint import CheckpointError
+    from msarnn.policies import policy_task
 
     path = resolve_checkpoint(ref, base)
     cache = {} if _cache is None else _cache
     if path not in cache:
-        ckpt = load_checkpoint(path)
-        ckpt.build_model()  # the weights fit the architecture the description names
-        cache[path] = checkpoint_task(ckpt.meta)
+        cache[path] = policy_task(path)  # loads the description and checks the weights fit its model
     trained = cache[path]
     if trained is not None and trained != task:
         raise CheckpointError(f"{path}: checkpoint was trained on task {trained!r}, but {where or 'the scenario'} "

@@ -36,3 +36,28 @@ def test_the_expert_trace_has_no_model_state_and_a_checkpoint_of_another_task_is
     assert rec["video"] is None
     with pytest.raises(ValueError, match="trained on task 'take_kettle'"):
         run_scenario_episode(_spec("place_coffee", horizon=2), str(CKPT), "msa")
+
+
+@pytest.mark.parametrize("variant", ["act", "dp"])
+def test_a_baseline_checkpoint_runs_in_the_same_loop(variant, tmp_path):
+    """Registered in msarnn.policies: the runner loads a baseline from its checkpoint path like MSARNN."""
+    import torch
+
+    from msarnn.baselines import build_model
+    from msarnn.baselines.config import ACTConfig, BaselineTrainConfig, DPConfig
+    from msarnn.checkpoint import save_checkpoint
+    from msarnn.data import MotorNormalizer
+
+    small = dict(image_height=16, image_width=32, backbone_width=4)
+    cfg = (DPConfig(**small, keypoints=4, feature_dim=8, horizon=4, n_action_steps=2, down_dims=(8, 16), n_groups=4,
+                    step_embed_dim=8, num_train_timesteps=10, num_inference_steps=2) if variant == "dp" else
+           ACTConfig(**small, d_model=16, n_heads=2, dim_feedforward=16, n_encoder_layers=1, n_vae_encoder_layers=1,
+                     chunk_size=4))
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / variant, build_model(cfg), MotorNormalizer(
+        mean=np.zeros(13, np.float32), std=np.ones(13, np.float32), base_frame="start"), step=1,
+        train_config=BaselineTrainConfig(recipe=variant, model=cfg), data={"task": "take_kettle"})
+    rec = run_scenario_episode(_spec(horizon=4), str(ckpt), variant)
+    assert rec["policy"] == variant and rec["latency_ms"]["n"] == 4
+    with pytest.raises(ValueError, match="trained on task 'take_kettle'"):
+        run_scenario_episode(_spec("place_coffee", horizon=2), str(ckpt), variant)
