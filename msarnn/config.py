@@ -54,6 +54,9 @@ class ModelConfig:
     point_hidden: int = 64                     # hidden/cell size of each low-level point LSTM
     motor_hidden: int = 64                     # hidden/cell size of the low-level motor LSTM
     motor_dim: int = 13                        # D
+    chunk_horizon: int = 0                     # H: an auxiliary linear head on the motor LSTM's hidden state predicts
+                                               # R_{t+1..t+H} (an action chunk) in training; 0 = no head (the paper's
+                                               # model). The online policy still acts on R̂_{t+1} (msarnn.loss)
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,7 @@ class OptimConfig:
     keypoint_weight: float = 0.0   # TWIN-ONLY aid, 0 = off: weight of L_k, the squared error between the first K
                                    # attention points of each eye and the image positions of the task's K keypoints
                                    # (datasets' `keypoints_px`; msarnn.loss). Not the paper's; needs privileged data.
+    chunk_weight: float = 0.0      # weight of L_c, the action-chunk term (needs model.chunk_horizon > 0; msarnn.loss)
 
 
 @dataclass(frozen=True)
@@ -267,6 +271,7 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(m.attention_gain_init > 0, f"[model] attention_gain_init must be > 0, got {m.attention_gain_init}")
     need(m.point_hidden >= 1 and m.motor_hidden >= 1, "[model] point_hidden and motor_hidden must be ≥ 1")
     need(m.motor_dim >= 1, f"[model] motor_dim must be ≥ 1, got {m.motor_dim}")
+    need(m.chunk_horizon >= 0, f"[model] chunk_horizon must be ≥ 0 (0 = no chunk head), got {m.chunk_horizon}")
     need(0.0 <= d.val_fraction < 1.0, f"[data] val_fraction must be in [0, 1), got {d.val_fraction}")
     need(d.window == 0 or d.window >= 3, f"[data] window must be 0 (whole sequences) or ≥ 3, got {d.window}")
     for k in ("brightness", "contrast", "color"):
@@ -285,6 +290,12 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(0 <= o.alpha_ramp_fraction <= 1, f"[optim] alpha_ramp_fraction must be in [0, 1], got {o.alpha_ramp_fraction}")
     need(o.smooth_weight >= 0, "[optim] smooth_weight must be ≥ 0")
     need(o.keypoint_weight >= 0 and math.isfinite(o.keypoint_weight), "[optim] keypoint_weight must be a finite number ≥ 0")
+    need(o.chunk_weight >= 0 and math.isfinite(o.chunk_weight), "[optim] chunk_weight must be a finite number ≥ 0")
+    need((o.chunk_weight > 0) == (m.chunk_horizon > 0),
+         f"[optim] chunk_weight = {o.chunk_weight} and [model] chunk_horizon = {m.chunk_horizon}: set both (the chunk "
+         "term on) or neither (off)")
+    need(d.window == 0 or m.chunk_horizon < d.window,
+         f"[model] chunk_horizon = {m.chunk_horizon} must be shorter than [data] window = {d.window}")
     need(r.device in DEVICES, f"[run] device {r.device!r} not in {list(DEVICES)}")
     need(r.threads >= 0, "[run] threads must be ≥ 0")
     for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):
@@ -297,6 +308,7 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
 # out-of-memory crash an hour into a run.
 SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num_points": 256,
                "model.point_hidden": 4096, "model.motor_hidden": 4096, "model.motor_dim": 1024,
+               "model.chunk_horizon": 1000,
                "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
                "optim.steps": 10**9, "run.threads": 4096}
 

@@ -23,6 +23,15 @@ ties the first K attention points of each eye to the object (valid: finite, insi
 the mask). It is a privileged signal that only the twin provides; a checkpoint trained with it
 records the weight in its config and model card.
 
+Action-chunk aid (optional, `optim.chunk_weight` w_c > 0 with `model.chunk_horizon` H > 0; not in the
+paper, the action-chunking idea of ACT as a training signal): the chunk head's R̂^c_{t,k} ≈ R_{t+k},
+
+    L_c = mean over valid (b, t, k ≤ H, d) of (R̂^c_{t,k} − R_{t+k})²,                 L = … + w_c·L_c
+
+(valid: step t+k exists in the mask). The next-step target R_{t+1} is mostly the current pose; where
+the motion goes over the next H steps depends on where the object is, which at t only the images
+tell, so L_c asks the state the policy acts from to carry the plan. The online policy still acts on R̂_{t+1}.
+
 Choices: the smoothing term compares consecutive *predictions* (R̂_{t+1} vs R̂_t, so T−2 pairs per
 sequence; R̂_0 does not exist); L_p sums the left and right means (the paper's eq. 8 sums the two
 squared errors under one 1/m); means run over valid steps only.
@@ -46,6 +55,7 @@ class LossTerms:
     points: torch.Tensor   # L_p
     joint: torch.Tensor    # L_j = motor + w_s·smooth
     keypoint: torch.Tensor | None = None  # L_k (twin-only aid), None when not computed
+    chunk: torch.Tensor | None = None     # L_c (action-chunk aid), None when the model has no chunk head
 
 
 def alpha_at(step: int, optim: OptimConfig) -> float:
@@ -81,9 +91,25 @@ def keypoint_loss(out: SequenceOutput, keypoints: torch.Tensor, mask: torch.Tens
     return sq.sum() / valid.sum().clamp_min(1)
 
 
+def chunk_loss(out: SequenceOutput, motor: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """L_c (see the module docstring): out.pred_chunk (B, T, H, D) against motor (B, T, D) shifted by k = 1..H."""
+    chunk = out.pred_chunk
+    if chunk is None:
+        raise ValueError("chunk_loss needs a model with a chunk head (model.chunk_horizon > 0)")
+    t, horizon = motor.shape[1], chunk.shape[2]
+    total = motor.new_zeros(())
+    count = motor.new_zeros(())
+    for k in range(1, min(horizon, t - 1) + 1):
+        sq = ((chunk[:, : t - k, k - 1] - motor[:, k:]) ** 2).sum(-1)      # (B, T-k)
+        w = torch.ones_like(sq) if mask is None else mask[:, k:].to(sq.dtype)
+        total = total + (sq * w).sum()
+        count = count + w.sum() * motor.shape[2]
+    return total / count.clamp_min(1.0)
+
+
 def msarnn_loss(out: SequenceOutput, motor: torch.Tensor, mask: torch.Tensor | None = None,
                 alpha: float = 0.1, smooth_weight: float = 0.1, keypoints: torch.Tensor | None = None,
-                keypoint_weight: float = 0.0) -> LossTerms:
+                keypoint_weight: float = 0.0, chunk_weight: float = 0.0) -> LossTerms:
     t = motor.shape[1]
     if t < 2:
         raise ValueError(f"the loss needs at least 2 time steps, got T={t}")
@@ -103,4 +129,9 @@ def msarnn_loss(out: SequenceOutput, motor: torch.Tensor, mask: torch.Tensor | N
         lk = keypoint_loss(out, keypoints, mask)
         if keypoint_weight > 0:
             total = total + keypoint_weight * lk
-    return LossTerms(total=total, motor=motor_mse, smooth=smooth, points=lp, joint=joint, keypoint=lk)
+    lc = None
+    if out.pred_chunk is not None:
+        lc = chunk_loss(out, motor, mask)
+        if chunk_weight > 0:
+            total = total + chunk_weight * lc
+    return LossTerms(total=total, motor=motor_mse, smooth=smooth, points=lp, joint=joint, keypoint=lk, chunk=lc)

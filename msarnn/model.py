@@ -7,6 +7,7 @@
     #   out.points_left/right (B, T, N, 2): P_t extracted by the encoder from the images at t
     #   out.pred_left/right   (B, T, N, 2): P̂_{t+1} predicted at step t
     #   out.pred_motor        (B, T, D):    R̂_{t+1} predicted at step t (normalized)
+    #   out.pred_chunk        (B, T, H, D): R̂_{t+1..t+H} from the chunk head (only with chunk_horizon H > 0)
     step_out, state = model.step(left_t, right_t, motor_t, state)   # one control step, (B, ...) each
 
 Variants (ModelConfig.variant):
@@ -41,6 +42,7 @@ class SequenceOutput:
     pred_left: torch.Tensor     # (B, T, N, 2) P̂_{t+1}
     pred_right: torch.Tensor    # (B, T, N, 2)
     pred_motor: torch.Tensor    # (B, T, D)    R̂_{t+1}, normalized
+    pred_chunk: torch.Tensor | None = None  # (B, T, H, D) R̂_{t+1..t+H} (chunk head, training aid), or None
 
 
 @dataclass
@@ -72,6 +74,12 @@ class MSARNN(nn.Module):
         self.encoder = build_encoder(cfg)
         self.hlstm = HierarchicalLSTM(num_points=cfg.num_points, motor_dim=cfg.motor_dim,
                                       point_hidden=cfg.point_hidden, motor_hidden=cfg.motor_hidden)
+        # Auxiliary action-chunk head (training aid; only present when chunk_horizon > 0, so the
+        # paper model's state_dict keys are unchanged). It reads the motor LSTM's hidden state h^j_t,
+        # the same one the R̂_{t+1} head reads, so what it must know (where the motion goes over the
+        # next H steps, which depends on the object) is in the state the policy acts from.
+        if cfg.chunk_horizon > 0:
+            self.chunk_head = nn.Linear(cfg.motor_hidden, cfg.chunk_horizon * cfg.motor_dim)
         # Optional stand-ins for self.encoder, kept off the module tree so state_dict keys never change:
         # in training mode e.g. its torch.compile'd twin (shares the parameters); in eval mode e.g. a
         # FoldedSpatialAttention copy (the online policy).
@@ -129,13 +137,18 @@ class MSARNN(nn.Module):
         p_right = p_right.reshape(b, t, n, 2)
         if state is None:
             state = self.initial_state(b, motor.device)
-        preds_l, preds_r, preds_j = [], [], []
+        preds_l, preds_r, preds_j, hidden_j = [], [], [], []
         for i in range(t):  # full BPTT: the graph spans the whole sequence
             pl, pr, pj, state = self.hlstm.step(p_left[:, i], p_right[:, i], motor[:, i], state)
             preds_l.append(pl)
             preds_r.append(pr)
             preds_j.append(pj)
-        out = SequenceOutput(p_left, p_right, torch.stack(preds_l, 1), torch.stack(preds_r, 1), torch.stack(preds_j, 1))
+            hidden_j.append(state.h_motor)
+        chunk = None
+        if self.config.chunk_horizon > 0:
+            chunk = self.chunk_head(torch.stack(hidden_j, 1)).reshape(b, t, self.config.chunk_horizon, self.config.motor_dim)
+        out = SequenceOutput(p_left, p_right, torch.stack(preds_l, 1), torch.stack(preds_r, 1), torch.stack(preds_j, 1),
+                             chunk)
         return out, state
 
     def step(self, left: torch.Tensor, right: torch.Tensor, motor: torch.Tensor,

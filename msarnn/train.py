@@ -50,7 +50,7 @@ from sim.progress import log_above, progress
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints", "run.compile"}
-CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "alpha", "lr", "sec_per_step",
+CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "chunk", "alpha", "lr", "sec_per_step",
               "elapsed_s"]
 
 StepCallback = Callable[[int, dict], None]
@@ -97,7 +97,8 @@ def build_model(cfg: TrainConfig) -> MSARNN:
 
 
 @torch.no_grad()
-def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device, keypoint_weight: float = 0.0) -> dict:
+def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device, keypoint_weight: float = 0.0,
+             chunk_weight: float = 0.0) -> dict:
     """Mean loss terms over whole validation sequences (eval mode: BatchNorm running stats)."""
     was_training = model.training
     model.eval()
@@ -106,9 +107,10 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device,
     for batch in batches:
         batch = batch.to(device)
         out, _ = model(batch.left, batch.right, batch.motor)
-        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight, batch.keypoints, keypoint_weight)
+        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight, batch.keypoints, keypoint_weight,
+                            chunk_weight)
         w = float(batch.mask[:, 1:].sum())
-        for k in ("total", "joint", "motor", "smooth", "points", "keypoint"):
+        for k in ("total", "joint", "motor", "smooth", "points", "keypoint", "chunk"):
             if getattr(terms, k) is not None:
                 sums[k] = sums.get(k, 0.0) + w * float(getattr(terms, k))
         weight += w
@@ -255,7 +257,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         batch = sampler.batch(step).to(device)
         out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
         terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight,
-                            batch.keypoints, cfg.optim.keypoint_weight)
+                            batch.keypoints, cfg.optim.keypoint_weight, cfg.optim.chunk_weight)
         optimizer.zero_grad(set_to_none=True)
         terms.total.backward()
         if cfg.optim.grad_clip > 0:
@@ -270,6 +272,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                          "smooth": terms.smooth.item(), "points": terms.points.item(), "alpha": alpha, "lr": lr}
         if terms.keypoint is not None:
             train_metrics["keypoint"] = terms.keypoint.item()
+        if terms.chunk is not None:
+            train_metrics["chunk"] = terms.chunk.item()
 
         # Logging, validation, checkpoints.
         if done % cfg.run.log_every == 0 or done == cfg.optim.steps:
@@ -281,11 +285,13 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             log(f"step {done:>6}/{cfg.optim.steps} {sec:6.2f} s/step | loss {loss_value:.4g} "
                 f"L_j {train_metrics['joint']:.4g} L_p {train_metrics['points']:.3g} "
                 + (f"L_k {train_metrics['keypoint']:.3g} " if "keypoint" in train_metrics else "")
+                + (f"L_c {train_metrics['chunk']:.3g} " if "chunk" in train_metrics else "")
                 + f"α {alpha:.2g} lr {lr:.2g}")
         bar.update(1)
         if val_idx and (done % cfg.run.val_every == 0 or done == cfg.optim.steps):
             val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
-                                   alpha, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight)
+                                   alpha, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
+                                   cfg.optim.chunk_weight)
             losses.add({"step": done, "split": "val", **val_metrics, "alpha": alpha, "lr": lr,
                         "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
             log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")

@@ -56,6 +56,11 @@ def main() -> None:
     kp_line = (f"- **Twin-only aid**: the keypoint term L_k (weight {kw:g}) tied the first attention points of each eye to\n"
                f"  the task's keypoints in the images (privileged twin data, `keypoints_px`; not the paper's loss, and not\n"
                f"  available from a real robot's demonstrations).\n" if kw > 0 else "")
+    cw = float(optim.get("chunk_weight", 0.0))
+    horizon = int(((meta.get("train_config") or {}).get("model") or {}).get("chunk_horizon", 0))
+    if cw > 0:
+        kp_line += (f"- **Action-chunk aid**: an auxiliary head predicted the next {horizon} targets from the motor LSTM's state\n"
+                    f"  (L_c, weight {cw:g}; not the paper's loss). The policy acts on the next-step prediction only.\n")
     card = f"""# MSARNN ({variant}) — {task}
 
 - **Checkpoint**: `{src.name}` of run `{run}` (step {meta.get('step')}), copied without optimizer state.

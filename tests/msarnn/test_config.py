@@ -1,7 +1,7 @@
 import pytest
 
 from msarnn.config import (ConfigError, TrainConfig, config_to_dict, config_to_toml, cpu_recipe, load_toml,
-                           paper_recipe, resolve_config, save_config_toml, validate)
+                           paper_recipe, resolve_config, save_config_toml, train_config_from_dict, validate)
 
 
 def test_paper_recipe_is_table_one():
@@ -72,7 +72,20 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     shipped = sorted((root / "checkpoints").glob("*/*/checkpoint.json"))
     assert len(shipped) >= 4
     for path in shipped:
-        recorded = json.loads(path.read_text())["train_config"]
+        # fields added after a checkpoint was trained read as their defaults (what loading it does)
+        recorded = config_to_dict(train_config_from_dict(json.loads(path.read_text())["train_config"], str(path)))
         resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_look.toml",
                                                  {"model.variant": recorded["model"]["variant"]}))
         assert resolved == recorded, path
+
+
+@pytest.mark.parametrize("model, optim, words", [
+    ({"chunk_horizon": 10}, {}, "set both"),
+    ({}, {"chunk_weight": 1.0}, "set both"),
+    ({"chunk_horizon": -1}, {}, "chunk_horizon must be ≥ 0"),
+    ({"chunk_horizon": 60}, {"chunk_weight": 1.0}, "shorter than [data] window = 50"),
+])
+def test_the_chunk_head_and_its_weight_come_together(model, optim, words):
+    with pytest.raises(ConfigError, match=__import__("re").escape(words)):
+        resolve_config("cpu", None, {**{f"model.{k}": v for k, v in model.items()},
+                                     **{f"optim.{k}": v for k, v in optim.items()}})

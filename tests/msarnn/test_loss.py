@@ -122,3 +122,49 @@ def test_keypoint_gradients_reach_the_encoder():
     keypoint_loss(out, torch.full((1, 4, 2, 1, 2), 0.5)).backward()
     grad = model.encoder.stages[0][0].weight.grad
     assert grad is not None and float(grad.abs().sum()) > 0
+
+
+def test_chunk_term_compares_the_head_with_the_next_h_targets_and_skips_padded_steps():
+    from msarnn.loss import chunk_loss
+    out, motor = _out(B=2, T=6, D=4)
+    g = torch.Generator().manual_seed(3)
+    out.pred_chunk = torch.rand(2, 6, 3, 4, generator=g)  # H = 3
+    mask = torch.ones(2, 6, dtype=torch.bool)
+    mask[1, 4:] = False
+    pc, m = out.pred_chunk.numpy(), motor.numpy()
+    sq, n = 0.0, 0
+    for b in range(2):
+        for t in range(6):
+            for k in range(1, 4):
+                if t + k < 6 and mask[b, t + k]:
+                    sq += float(((pc[b, t, k - 1] - m[b, t + k]) ** 2).sum())
+                    n += 4
+    assert np.isclose(float(chunk_loss(out, motor, mask)), sq / n, rtol=1e-5)
+    terms = msarnn_loss(out, motor, mask, alpha=0.0 + 1e-9, chunk_weight=2.0)
+    plain = msarnn_loss(SequenceOutput(out.points_left, out.points_right, out.pred_left, out.pred_right, out.pred_motor),
+                        motor, mask, alpha=1e-9)
+    assert plain.chunk is None
+    assert torch.isclose(terms.total, plain.total + 2.0 * terms.chunk)
+
+
+def test_the_chunk_head_exists_only_when_asked_for_and_learns_the_future():
+    from dataclasses import replace
+    torch.manual_seed(0)
+    base = tiny_model_config()
+    assert not any(k.startswith("chunk_head") for k in MSARNN(base).state_dict())
+    model = MSARNN(replace(base, chunk_horizon=4))
+    ep = synthetic_episode(2, T=12)
+    frames = episode_to_tensors(ep.left, ep.right, 16, 32).float().div(255)[None]
+    left, right = frames[:, :, 0], frames[:, :, 1]
+    motor = torch.from_numpy(np.asarray(ep.motor, dtype=np.float32))[None]
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = None
+    for _ in range(30):
+        out, _ = model(left, right, motor)
+        assert out.pred_chunk.shape == (1, 12, 4, base.motor_dim)
+        terms = msarnn_loss(out, motor, None, chunk_weight=1.0)
+        first = terms.chunk.item() if first is None else first
+        opt.zero_grad()
+        terms.total.backward()
+        opt.step()
+    assert terms.chunk.item() < 0.5 * first
