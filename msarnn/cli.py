@@ -71,6 +71,17 @@ def _cmd_collect(args) -> int:
     return 1 if "error" in summary else 0
 
 
+def _cmd_dagger(args) -> int:
+    from sim.dagger import dagger
+
+    summary = dagger(args.task, args.policy, args.demos, args.episodes, args.out, seed=args.seed,
+                     takeover=(args.takeover[0], args.takeover[1]), start_distance=args.start_distance)
+    print(json.dumps(summary, indent=2))
+    print(f"aggregate dataset: {summary['out']} ({summary['demonstrations']} demonstrations + "
+          f"{summary['dagger_kept']} relabelled episodes); train on it with msarnn train --data {summary['out']}")
+    return 1 if "error" in summary else 0
+
+
 def _cmd_view(args) -> int:
     from sim.dataset import load_episode
     from sim.video import episode_frames, write_mp4, write_strip
@@ -138,6 +149,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
                         "fixed = always the nominal place (the layout before 2026-12-15)")
     p.set_defaults(func=_cmd_collect)
+
+    p = _sub(sub, "dagger", "one DAgger round in the twin: the learner drives, the expert takes over and relabels "
+             "(aggregate dataset = demonstrations + relabelled episodes; resumable)",
+             "msarnn dagger --task take_kettle --policy runs/take_kettle-msa --demos data/take_kettle "
+             "--episodes 54 --out data/take_kettle-dagger1")
+    p.add_argument("--task", required=True, choices=TASK_NAMES)
+    p.add_argument("--policy", required=True, help="the learner: a checkpoint (or run) folder")
+    p.add_argument("--demos", required=True, help="the demonstrations (a dataset folder) the round aggregates with")
+    p.add_argument("--episodes", type=count(1, 100_000), default=54, help="relabelled episodes to keep (default 54)")
+    p.add_argument("--out", required=True, help="aggregate dataset folder (created; re-running resumes)")
+    p.add_argument("--seed", type=count(0), default=1, help="round seed: layouts, takeover steps, world seeds (default 1)")
+    p.add_argument("--takeover", type=count(1, 149), nargs=2, default=[10, 60], metavar=("MIN", "MAX"),
+                   help="the expert takes over at a step drawn uniformly from [MIN, MAX] (default 10 60)")
+    p.add_argument("--start-distance", type=number(0.0, 2.0, " m"), default=0.5,
+                   help="metres behind the working pose (default 0.5)")
+    p.set_defaults(func=_cmd_dagger)
 
     p = _sub(sub, "view", "render a dataset episode as a PNG strip or an MP4 (stereo side by side, stage flags)",
              "msarnn view data/place_coffee/episode_000000.npz --out ep0.mp4")

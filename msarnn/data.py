@@ -117,7 +117,9 @@ class MotorNormalizer:
 class EpisodeData:
     """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32;
     keypoints[e]: (T_e, 2, K, 2) float32 image positions of the task's keypoints (twin-only; NaN where unknown),
-    or None when the dataset has none."""
+    or None when the dataset has none. label_from[e]: the first step whose R_t is a target (episode
+    metadata `label_from`, written by sim.dagger: before it the learner acted, so those steps are
+    inputs only); 0 for demonstrations."""
 
     images: list[torch.Tensor]
     motor: list[np.ndarray]
@@ -125,6 +127,10 @@ class EpisodeData:
     height: int
     width: int
     keypoints: list[np.ndarray] | None = None
+    label_from: list[int] | None = None
+
+    def first_target(self, e: int) -> int:
+        return 0 if self.label_from is None else self.label_from[e]
 
     def __len__(self) -> int:
         return len(self.motor)
@@ -147,7 +153,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
 
         return load_lerobot_episodes(data_dir, height, width, log=log, min_length=min_length)
     files = list_episodes(data_dir)
-    images, motor, names, keypoints = [], [], [], []
+    images, motor, names, keypoints, label_from = [], [], [], [], []
     for k, path in enumerate(files):
         ep = load_episode(path)
         if ep.length < min_length:
@@ -156,6 +162,10 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
         motor.append(ep.motor.astype(np.float32))
         names.append(path.name)
         keypoints.append(None if ep.keypoints_px is None else ep.keypoints_px.astype(np.float32))
+        first = ep.meta.get("label_from", 0)
+        if isinstance(first, bool) or not isinstance(first, int) or not 0 <= first < ep.length:
+            raise DatasetError(f"{path}: meta 'label_from' = {first!r}; allowed an integer in [0, {ep.length})")
+        label_from.append(first)
         if log is not None and (k + 1 == len(files) or (k + 1) % 10 == 0):
             log(f"loaded {k + 1}/{len(files)} episodes from {data_dir} (resized to {height}×{width})")
     have = [kp is not None for kp in keypoints]
@@ -164,7 +174,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
     if all(have) and len({kp.shape[2] for kp in keypoints}) > 1:
         raise DatasetError(f"{data_dir}: episodes hold different numbers of keypoints {sorted({kp.shape[2] for kp in keypoints})}")
     return EpisodeData(images=images, motor=motor, names=names, height=height, width=width,
-                       keypoints=keypoints if all(have) else None)
+                       keypoints=keypoints if all(have) else None, label_from=label_from)
 
 
 def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -216,6 +226,14 @@ def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
         gain = torch.as_tensor(b * g, dtype=frames.dtype).reshape(1, 1, 3, 1, 1)
         frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
     return frames, keypoints
+
+
+def mask_untaught(batch: Batch, first_targets: Sequence[int]) -> Batch:
+    """Steps t < first_targets[b] of sequence b are inputs only (mask False: no target, no loss term)."""
+    for b, first in enumerate(first_targets):
+        if first > 0:
+            batch.mask[b, :first] = False
+    return batch
 
 
 def collate(items: list[tuple]) -> Batch:
@@ -271,7 +289,7 @@ class SequenceSampler:
 
     def batch(self, step: int) -> Batch:
         rng = np.random.default_rng([self.seed, 13, step])
-        items = []
+        items, firsts = [], []
         for i in range(self.batch_size):
             e = self._episode(step * self.batch_size + i)
             imgs, mot = self.data.images[e], self.motor[e]
@@ -283,7 +301,8 @@ class SequenceSampler:
             kp = None if self.data.keypoints is None else self.data.keypoints[e][start:start + length]
             frames, kp = _augment(frames, rng, self.aug, kp)
             items.append((frames, mot[start:start + length], kp))
-        batch = collate(items)
+            firsts.append(self.data.first_target(e) - start)
+        batch = mask_untaught(collate(items), firsts)
         if self.aug.motor_noise > 0 or self.aug.motor_offset_noise > 0:
             b, t, d = batch.motor.shape
             noise = rng.standard_normal(size=(b, t, d)) * self.aug.motor_noise
@@ -301,5 +320,6 @@ def full_sequences(data: EpisodeData, indices: Sequence[int], normalizer: MotorN
     """Un-augmented whole episodes in fixed order, for validation (built lazily, batch by batch)."""
     for s in range(0, len(indices), batch_size):
         chunk = indices[s:s + batch_size]
-        yield collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e]),
-                        None if data.keypoints is None else data.keypoints[e]) for e in chunk])
+        yield mask_untaught(collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e]),
+                                      None if data.keypoints is None else data.keypoints[e]) for e in chunk]),
+                            [data.first_target(e) for e in chunk])

@@ -31,6 +31,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -95,14 +96,19 @@ class AttemptResult:
 
 
 def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance: float = 0.5,
-                horizon: int = HORIZON, placements: str = "taught") -> AttemptResult:
-    """Run one expert attempt (rendering on); write its episode file when it succeeds."""
+                horizon: int = HORIZON, placements: str = "taught", layout: tuple[float, float] | None = None,
+                make_policy: Callable | None = None, extra_meta: dict | None = None) -> AttemptResult:
+    """Run one expert attempt (rendering on); write its episode file when it succeeds.
+
+    `layout` (lateral start, lateral object offset) [m] replaces `attempt_layout`; `make_policy(world)`
+    replaces the task's expert (sim.dagger: the learner, then the expert); `extra_meta` is merged
+    into the episode's metadata."""
     from sim.episode import run_task_episode
     from sim.world import World, WorldConfig
 
     t0 = time.perf_counter()
     wseed = episode_seed(seed, attempt)
-    lateral, placement = attempt_layout(attempt, placements)
+    lateral, placement = layout if layout is not None else attempt_layout(attempt, placements)
     cfg = TaskConfig(start_distance=start_distance, lateral_offset=lateral, object_offset=(0.0, placement))
     lefts, rights, motors, targets, stages = [], [], [], [], []
 
@@ -114,7 +120,8 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
         stages.append(flags)
 
     with World(WorldConfig(task=task, seed=wseed, task_config=cfg)) as world:
-        expert = _KeypointRecorder(world.task.make_expert(), world)
+        policy = make_policy(world) if make_policy is not None else world.task.make_expert()
+        expert = _KeypointRecorder(policy, world)
         ep = run_task_episode(world, expert, horizon, on_step=record)
         settings = world.task.settings()
     if ep.success:
@@ -130,6 +137,7 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
             "task_settings": settings,
             "success": True,
             "condition": "nominal",
+            **(extra_meta or {}),
         }
         write_episode(
             episode_path(out_dir, attempt),

@@ -200,3 +200,39 @@ def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
     ep.keypoints_px = np.zeros((5, 2, 1, 2), np.float32)   # wrong length
     with pytest.raises(DatasetError, match="keypoints_px"):
         write_episode(episode_path(tmp_path, 0), ep)
+
+
+def _with_label_from(folder, first: dict[int, object]):
+    from conftest import synthetic_episode
+    from sim.dataset import episode_path, write_episode
+
+    for i in range(3):
+        ep = synthetic_episode(40 + i)
+        if i in first:
+            ep.meta["label_from"] = first[i]
+        write_episode(episode_path(folder, i), ep)
+    return folder
+
+
+def test_steps_before_label_from_are_inputs_but_never_targets(tmp_path):
+    """sim.dagger's episodes: R_t before `label_from` follow the learner's actions, not the expert's."""
+    data = load_episodes(_with_label_from(tmp_path, {1: 5}), 8, 16)
+    assert [data.first_target(e) for e in range(3)] == [0, 5, 0]
+    norm = MotorNormalizer.fit(data.motor)
+    whole = next(full_sequences(data, [0, 1, 2], norm, batch_size=3))
+    assert whole.mask[0].all() and whole.mask[2].all()
+    assert not whole.mask[1, :5].any() and whole.mask[1, 5:].all()
+    assert torch.equal(whole.motor[1, :5], torch.as_tensor(norm.normalize(data.motor[1])[:5]))  # still the inputs
+    s = SequenceSampler(data, [1], norm, batch_size=1, window=4, seed=0)
+    for step in range(20):  # windows: masked exactly where their absolute step is before 5
+        b = s.batch(step)
+        starts = [t0 for t0 in range(12 - 4 + 1) if torch.equal(b.motor[0], whole.motor[1, t0:t0 + 4])]
+        assert len(starts) == 1
+        expected = torch.arange(starts[0], starts[0] + 4) >= 5
+        assert torch.equal(b.mask[0], expected)
+
+
+@pytest.mark.parametrize("bad", [-1, 12, 2.5, True, "3"])
+def test_a_bad_label_from_is_a_dataset_error_naming_the_file(tmp_path, bad):
+    with pytest.raises(DatasetError, match=r"episode_000000\.npz: meta 'label_from'"):
+        load_episodes(_with_label_from(tmp_path, {0: bad}), 8, 16)

@@ -1,0 +1,192 @@
+"""`msarnn dagger`: relabel the learner's own states by the expert (DAgger in the twin, one round).
+
+    msarnn dagger --policy runs/take_kettle-msa --demos data/take_kettle --episodes 54 \\
+                  --out data/take_kettle-dagger1
+    msarnn train --data data/take_kettle-dagger1 --out runs/take_kettle-dagger1 --config configs/...
+
+Behaviour cloning trains on the expert's states only; a learner that drifts off them has never seen
+how to recover (the compounding error DAgger, Ross et al. 2011, removes). In the twin the expert is
+free, so each attempt a:
+  1. draws a random layout from np.random.default_rng([seed, 17, a]): lateral start uniform in
+     [−15, +15] cm, object placement uniform in [−5, +5] cm (the random_start scenarios' ranges),
+     and a takeover step k uniform in [takeover_min, takeover_max];
+  2. lets the LEARNER (a checkpoint) drive for steps 0 … k−1, in closed loop, from that start;
+  3. hands over to the task's EXPERT at step k: the expert is reset there, so every phase plans from
+     the state the learner left (sim.experts: a phase starts from the measured motor vector);
+  4. keeps the episode when the expert completes the task, with metadata `label_from = k + 1`:
+     R_{t} for t ≤ k follow the learner's actions, so they are inputs but not targets; from k + 1 on
+     every R_t follows an expert action (msarnn.data masks the targets before `label_from`).
+The output folder is the aggregate dataset D ∪ D_1: the demonstrations of `--demos` (hard links,
+or copies across file systems, under their own names) plus the kept DAgger episodes
+`episode_{100000 + a:06d}.npz`. Disturbances never enter it: the nominal condition only, as in
+collection. Resumable like `msarnn collect`: attempts are logged to `dagger_attempts.jsonl` (flushed),
+and a restart with the same arguments skips what is recorded. World seeds: `episode_seed(seed, a)`
+(sim.collect) with the dagger seed (default 1, so the worlds differ from the demonstrations' seed 0).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim.collect import HORIZON, SETTINGS_FILE, run_attempt
+from sim.dataset import DatasetError, episode_path, list_episodes, load_episode, read_meta
+from sim.errors import InputError
+from sim.progress import progress
+from sim.tasks import TASK_REGISTRY
+
+DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
+ATTEMPTS_FILE = "dagger_attempts.jsonl"
+DAGGER_SETTINGS = "dagger.json"
+LATERAL_RANGE = (-0.15, 0.15)     # m, the random_start scenarios' start range
+PLACEMENT_RANGE = (-0.05, 0.05)   # m, their placement range
+
+
+def dagger_layout(attempt: int, seed: int, takeover: tuple[int, int]) -> tuple[float, float, int]:
+    """(lateral start [m], object offset [m], takeover step k) of attempt `attempt`."""
+    rng = np.random.default_rng([seed, 17, attempt])
+    lateral = float(rng.uniform(*LATERAL_RANGE))
+    placement = float(rng.uniform(*PLACEMENT_RANGE))
+    k = int(rng.integers(takeover[0], takeover[1] + 1))
+    return lateral, placement, k
+
+
+class TakeoverPolicy:
+    """The learner acts for steps 0 … k−1; at step k the expert is reset (it plans from the state it
+    finds) and acts from then on. `acted` records who acted at each step ("learner" / "expert")."""
+
+    def __init__(self, learner, expert, takeover_step: int) -> None:
+        self.learner, self.expert, self.k = learner, expert, int(takeover_step)
+        self.t = 0
+        self.acted: list[str] = []
+
+    def reset(self) -> None:
+        self.learner.reset()
+        self.t = 0
+        self.acted = []
+
+    def step(self, obs):
+        if self.t == self.k:
+            self.expert.reset()
+        actor = self.learner if self.t < self.k else self.expert
+        self.acted.append("learner" if self.t < self.k else "expert")
+        self.t += 1
+        return actor.step(obs)
+
+
+def _learner_factory(policy_ref: str, takeover_step: int):
+    def make(world):
+        from sim.rollout import make_policy
+
+        return TakeoverPolicy(make_policy(policy_ref, world), world.task.make_expert(), takeover_step)
+    return make
+
+
+def _link_demos(demos: Path, out: Path, task: str) -> int:
+    """Put every demonstration of `demos` into `out` (hard link, else copy); returns how many."""
+    files = list_episodes(demos)
+    if not files:
+        raise InputError(f"--demos {demos}: no episode_*.npz files; allowed: a dataset folder of `msarnn collect`")
+    for f in files:
+        meta = read_meta(f)
+        if meta.get("task") != task:
+            raise InputError(f"{f}: an episode of task {meta.get('task')!r}; --task is {task!r}")
+        target = out / f.name
+        if target.exists():
+            continue
+        try:
+            os.link(f, target)
+        except OSError:
+            shutil.copy2(f, target)
+    return len(files)
+
+
+def _recorded(out: Path) -> dict[int, bool]:
+    done: dict[int, bool] = {}
+    log = out / ATTEMPTS_FILE
+    if log.exists():
+        for line in log.read_bytes().decode("utf-8", "replace").splitlines():
+            try:
+                rec = json.loads(line)
+                done[int(rec["attempt"])] = bool(rec["success"])
+            except (json.JSONDecodeError, TypeError, KeyError, ValueError):  # a line cut by a kill
+                continue
+    for a, ok in list(done.items()):
+        if ok:
+            try:
+                load_episode(episode_path(out, DAGGER_OFFSET + a))
+            except DatasetError:
+                done.pop(a)  # logged as kept but its file is gone or broken: run it again
+    return done
+
+
+def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | Path, seed: int = 1,
+           takeover: tuple[int, int] = (10, 60), start_distance: float = 0.5, max_attempts_factor: float = 3.0,
+           quiet: bool = False) -> dict:
+    """One DAgger round (module docstring); returns a summary dict."""
+    if task not in TASK_REGISTRY:
+        raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise InputError(f"--episodes {episodes!r}: allowed an integer >= 1")
+    lo, hi = takeover
+    if not (isinstance(lo, int) and isinstance(hi, int) and 1 <= lo <= hi < HORIZON):
+        raise InputError(f"--takeover {lo} {hi}: allowed two integers 1 <= min <= max < {HORIZON}")
+    demos, out = Path(demos), Path(out)
+    if not demos.is_dir():
+        raise InputError(f"--demos {demos}: not a folder; allowed: a dataset folder of `msarnn collect`")
+    if out.resolve() == demos.resolve():
+        raise InputError(f"--out {out}: must differ from --demos (the demonstrations are linked into it)")
+    demo_settings = demos / SETTINGS_FILE
+    settings = {"task": task, "policy": str(policy), "demos": str(demos.resolve()), "seed": seed,
+                "takeover": [lo, hi], "start_distance": start_distance, "horizon": HORIZON}
+    sfile = out / DAGGER_SETTINGS
+    if sfile.exists():
+        old = json.loads(sfile.read_text())
+        if old != settings:
+            raise InputError(f"{out}: holds a DAgger round made with {old}; asked for {settings}. Use another --out.")
+    elif out.is_dir() and any(out.iterdir()):
+        raise InputError(f"{out}: not empty and holds no {DAGGER_SETTINGS}; use another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    n_demos = _link_demos(demos, out, task)
+    if demo_settings.exists() and not (out / SETTINGS_FILE).exists():
+        shutil.copy2(demo_settings, out / SETTINGS_FILE)
+    sfile.write_text(json.dumps(settings, indent=2))
+
+    done = _recorded(out)
+    kept = lambda: sum(done.values())  # noqa: E731
+    max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
+    bar = progress(episodes, f"dagger {task}", initial=min(kept(), episodes), unit="ep", disable=quiet)
+    t0 = time.perf_counter()
+    with open(out / ATTEMPTS_FILE, "a") as log:
+        for a in range(max_attempts):
+            if kept() >= episodes:
+                break
+            if a in done:
+                continue
+            lateral, placement, k = dagger_layout(a, seed, (lo, hi))
+            r = run_attempt(task, DAGGER_OFFSET + a, seed, str(out), start_distance, HORIZON,
+                            layout=(lateral, placement), make_policy=_learner_factory(str(policy), k),
+                            extra_meta={"source": "dagger", "learner": str(policy), "label_from": k + 1,
+                                        "takeover_step": k, "lateral_offset": lateral, "object_offset": placement,
+                                        "condition": "nominal"})
+            done[a] = r.success
+            log.write(json.dumps({"attempt": a, "success": r.success, "takeover_step": k, "lateral": lateral,
+                                  "placement": placement, "stages": r.stages, "wall_s": r.wall_s}) + "\n")
+            log.flush()
+            os.fsync(log.fileno())
+            bar.set_postfix_str(f"attempt {a} {'ok' if r.success else 'expert failed'} (k={k})", refresh=False)
+            if r.success:
+                bar.update(1)
+    bar.close()
+    summary = {"task": task, "demonstrations": n_demos, "dagger_kept": kept(), "requested": episodes,
+               "dagger_failed": sorted(a for a, ok in done.items() if not ok), "wall_s": round(time.perf_counter() - t0, 1),
+               "out": str(out)}
+    if kept() < episodes:
+        summary["error"] = f"only {kept()} of {episodes} takeovers succeeded within {max_attempts} attempts"
+        print(f"[dagger] {summary['error']}", file=sys.stderr)
+    return summary

@@ -1,0 +1,80 @@
+"""One DAgger round: layouts are seeded, the expert takes over at step k and plans from there, the
+aggregate dataset holds the demonstrations plus kept takeovers whose targets start after k, resumes."""
+import json
+
+import numpy as np
+import pytest
+
+from sim.collect import collect
+from sim.dagger import DAGGER_OFFSET, TakeoverPolicy, dagger, dagger_layout
+from sim.dataset import episode_path, list_episodes, load_episode
+from sim.errors import InputError
+
+
+def test_layouts_are_seeded_and_inside_the_random_start_ranges():
+    a = [dagger_layout(i, 1, (10, 60)) for i in range(50)]
+    assert a == [dagger_layout(i, 1, (10, 60)) for i in range(50)]
+    assert a != [dagger_layout(i, 2, (10, 60)) for i in range(50)]
+    lat, plc, k = map(np.array, zip(*a))
+    assert (np.abs(lat) <= 0.15).all() and (np.abs(plc) <= 0.05).all() and ((k >= 10) & (k <= 60)).all()
+    assert lat.std() > 0.05 and len(set(k)) > 10
+
+
+class _Recorder:
+    def __init__(self, name):
+        self.name, self.resets, self.steps = name, 0, []
+
+    def reset(self):
+        self.resets += 1
+
+    def step(self, obs):
+        self.steps.append(obs)
+        return self.name
+
+
+def test_the_learner_acts_before_k_and_a_freshly_reset_expert_after():
+    learner, expert = _Recorder("L"), _Recorder("E")
+    p = TakeoverPolicy(learner, expert, 3)
+    p.reset()
+    acts = [p.step(t) for t in range(6)]
+    assert acts == ["L", "L", "L", "E", "E", "E"] and p.acted == ["learner"] * 3 + ["expert"] * 3
+    assert learner.steps == [0, 1, 2] and expert.steps == [3, 4, 5]
+    assert expert.resets == 1          # reset at the takeover, so its phases plan from the state it finds
+
+
+@pytest.mark.slow
+def test_a_round_aggregates_demos_and_takeovers_and_resumes(tmp_path):
+    demos, out = tmp_path / "demos", tmp_path / "agg"
+    assert collect("take_kettle", 1, demos, seed=3, quiet=True)["kept"] == 1
+    # the expert as the "learner": a cheap, always-succeeding stand-in for a checkpoint
+    s = dagger("take_kettle", "expert", demos, 1, out, seed=4, takeover=(5, 8), quiet=True)
+    assert s["dagger_kept"] == 1 and s["demonstrations"] == 1, s
+    files = [f.name for f in list_episodes(out)]
+    assert files == ["episode_000000.npz", episode_path(out, DAGGER_OFFSET).name]
+    ep = load_episode(episode_path(out, DAGGER_OFFSET))
+    lateral, placement, k = dagger_layout(0, 4, (5, 8))
+    assert ep.meta["source"] == "dagger" and ep.meta["takeover_step"] == k and ep.meta["label_from"] == k + 1
+    assert ep.meta["lateral_offset"] == lateral and ep.stages[-1].all() and ep.keypoints_px is not None
+    log = (out / "dagger_attempts.jsonl").read_text().splitlines()
+    again = dagger("take_kettle", "expert", demos, 1, out, seed=4, takeover=(5, 8), quiet=True)
+    assert again["dagger_kept"] == 1 and (out / "dagger_attempts.jsonl").read_text().splitlines() == log  # nothing re-run
+    with pytest.raises(InputError, match="holds a DAgger round made with"):
+        dagger("take_kettle", "expert", demos, 1, out, seed=5, takeover=(5, 8), quiet=True)
+    assert json.loads((out / "dagger.json").read_text())["seed"] == 4
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"task": "fly"}, "--task 'fly'"),
+    ({"episodes": 0}, "--episodes 0"),
+    ({"takeover": (0, 5)}, "--takeover 0 5"),
+    ({"takeover": (9, 5)}, "--takeover 9 5"),
+    ({"demos": "missing"}, "not a folder"),
+])
+def test_bad_arguments_are_refused_before_anything_runs(tmp_path, kwargs, words):
+    args = {"task": "take_kettle", "policy": "expert", "demos": tmp_path, "episodes": 1, "out": tmp_path / "o"}
+    args.update(kwargs)
+    if args["demos"] == "missing":
+        args["demos"] = tmp_path / "missing"
+    with pytest.raises(InputError, match=__import__("re").escape(words)):
+        dagger(**args)
+    assert not (tmp_path / "o").exists()
