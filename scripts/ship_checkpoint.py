@@ -12,10 +12,108 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import shutil
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+BASELINES = {"act": "ACT", "act_ap": "ACT+AP", "dp": "Diffusion Policy"}
+# what each baseline keeps from its published defaults and what this CPU forced us to reduce
+# (msarnn/baselines/config.py holds the same table)
+REDUCTIONS = {
+    "act": """| | published (Zhao et al. 2023; LeRobot ACTConfig) | here |
+|---|---|---|
+| backbone | ResNet-18, widths 64-512, ImageNet weights, frozen BN | ResNet-18, widths 16-128 (÷4), random init, trained BN |
+| stem | 7×7/2 conv + max-pool | 3×3/1 conv, no pool (32×64 input → 4×8 map per camera) |
+| input | 480×640 per camera | 32×64 per eye (MSARNN's cpu recipe) |
+| d_model / heads / feed-forward | 512 / 8 / 3200 | 128 / 8 / 256 |
+| encoder / decoder / CVAE-encoder layers | 4 / 7 (LeRobot 1) / 4 | 4 / 1 / 4 |
+| latent, chunk K, KL weight, L1 loss, dropout | 32, 100, 10, L1, 0.1 | unchanged |
+| temporal ensembling | k = 0.01 | unchanged (one query per control step) |
+| optimizer | AdamW lr 1e-5, wd 1e-4, batch 8, ~100k+ steps | AdamW lr 3e-4 (cosine, 50 warm-up), wd 1e-4, batch 8 |""",
+    "dp": """| | published (Chi et al. 2023, CNN; LeRobot DiffusionConfig) | here |
+|---|---|---|
+| backbone | ResNet-18 with GroupNorm, spatial softmax (32 kp), random crop 84→76 | same, widths 16-128 (÷4), 3×3/1 stem without pool, crop 0.9 of 32×64 |
+| U-Net down dims | (256, 512, 1024) (LeRobot 512-2048) | (32, 64, 128) |
+| diffusion-step embedding, kernel, groups | 128 (paper 256), 5, 8 | 64, 5, 8 |
+| obs horizon / predicted / executed | 2 / 16 / 8 | unchanged |
+| training noise | DDPM, 100 steps, squaredcos_cap_v2, ε-prediction | unchanged |
+| sampling | DDPM 100 (DDIM in the paper's real-world runs) | DDIM 10 steps, η = 0 |
+| EMA of weights | power 0.75 | none |
+| optimizer | AdamW lr 1e-4, wd 1e-6, batch 64, ~100k+ steps | AdamW lr 5e-4 (cosine, 50 warm-up), wd 1e-6, batch 16 |""",
+}
+REDUCTIONS["act_ap"] = REDUCTIONS["act"].replace(
+    "| backbone | ResNet-18, widths 64-512, ImageNet weights, frozen BN | ResNet-18, widths 16-128 (÷4), random init, trained BN |\n"
+    "| stem | 7×7/2 conv + max-pool | 3×3/1 conv, no pool (32×64 input → 4×8 map per camera) |\n",
+    "| visual tokens | (paper, Table III) the attention points of a pre-trained MSA | the 6 + 6 points of the frozen "
+    "MSA encoder of the shipped MSARNN msa checkpoint, one token each (Linear 2 → d_model + learned position) |\n")
+
+
+def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str) -> None:
+    """checkpoints/<task>/<variant>/ with a baseline model card (size, reductions, budget, validation)."""
+    from safetensors import safe_open
+
+    variant, task = meta["model"]["variant"], meta.get("task") or (meta.get("data") or {}).get("task")
+    dst = ROOT / "checkpoints" / task / variant
+    tmp = dst.with_name(dst.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    shutil.copy2(src / "model.safetensors", tmp / "model.safetensors")
+    (tmp / "checkpoint.json").write_text(json.dumps(meta, indent=2))
+    with safe_open(str(src / "model.safetensors"), framework="pt") as f:  # weights only, not BatchNorm statistics
+        shapes = {k: f.get_slice(k).get_shape() for k in f.keys() if "running_" not in k and "num_batches" not in k}
+    n_params = sum(math.prod(v) for v in shapes.values())
+    msa_params = sum(math.prod(v) for k, v in shapes.items() if k.startswith("msa."))
+    rows = list(csv.DictReader(open(run / "losses.csv")))
+    train = [r for r in rows if r["split"] == "train"]
+    val = [r for r in rows if r["split"] == "val"]
+    tc = meta.get("train_config") or {}
+    o, m = tc.get("optim", {}), tc.get("model", {})
+    wall = float(train[-1]["elapsed_s"]) / 60 if train else float("nan")
+    sec = [float(r["sec_per_step"]) for r in train if r.get("sec_per_step")]
+    data = meta.get("data") or {}
+    n_eps = len(data.get("train_episodes", [])) + len(data.get("val_episodes", []))
+    vals = ", ".join(f"{k} {float(v):.4g}" for k, v in (val[-1] if val else {}).items()
+                     if k not in ("step", "split", "lr", "sec_per_step", "elapsed_s") and v not in ("", None))
+    runtime = (f"temporal ensembling of one {m.get('chunk_size')}-step chunk per control step (k = {m.get('temporal_ensemble_k')})"
+               if variant != "dp" else
+               f"DDIM with {m.get('num_inference_steps')} steps every {m.get('n_action_steps')} control steps "
+               f"(observation horizon {m.get('n_obs_steps')}, {m.get('horizon')} actions predicted)")
+    card = f"""# {BASELINES[variant]} ({variant}) — {task}
+
+- **Checkpoint**: `{src.name}` of run `{run}` (step {meta.get('step')}), copied without optimizer state.
+- **Model**: {n_params:,} parameters ({(tmp / 'model.safetensors').stat().st_size / 1e6:.1f} MB float32)"""
+    card += (f", of which {msa_params:,} are the frozen MSA encoder copied from `{data.get('msa_checkpoint')}`" if msa_params else "")
+    card += f""".
+  Input: both eyes at {m.get('image_height')}×{m.get('image_width')} (resized from 128×256 with INTER_AREA, as MSARNN) and the 13-D
+  motor vector, the base pose in the odometry frame (`{tc.get('data', {}).get('base_frame')}`). Output: the next motor targets
+  R_(t+1...), z-scored with the normalization stored in checkpoint.json. Run time: {runtime}.
+- **Data**: the {n_eps} demonstrations of `{data.get('dir')}` that MSARNN's checkpoint was trained on, the same seeded 10%
+  validation split (seed {tc.get('run', {}).get('seed')}); no image augmentation{' except the random crop' if variant == 'dp' else ''}
+  and no motor-input noise (the published recipes have none).
+- **Training budget**: {o.get('steps')} steps of batch {o.get('batch_size')} (one time step each: its images, motor state and target chunk),
+  {wall:.1f} min wall time on one thread of the shared 2-core CPU (median {sorted(sec)[len(sec) // 2] if sec else float('nan'):.2f} s/step, under `nice -n 19`).
+  MSARNN's shipped recipe for comparison: 1,000 steps of batch 4 × 50-step windows, 17-45 min.
+- **Final validation** (fixed validation samples): {vals or 'n/a'}.
+- **Reproduce**: `{command}`
+
+{notes}
+
+## Published defaults and what was reduced for this CPU
+
+{REDUCTIONS[variant]}
+
+## Resolved training config
+
+```toml
+{(run / 'config.toml').read_text().strip()}
+```
+"""
+    (tmp / "MODEL_CARD.md").write_text(card)
+    if dst.exists():
+        shutil.rmtree(dst)
+    tmp.rename(dst)
+    print(f"shipped {src} -> {dst}")
 
 
 def main() -> None:
@@ -31,6 +129,8 @@ def main() -> None:
     src = ckpts[-1]
     meta = json.loads((src / "checkpoint.json").read_text())
     variant = meta["model"]["variant"]
+    if variant in BASELINES:
+        return ship_baseline(run, src, meta, args.command, args.notes)
     task = meta.get("task") or (meta.get("data") or {}).get("task") or run.name.split("-")[0]  # runs: <task>-<variant>
     meta["task"] = task  # runs from before checkpoints recorded it
     dst = ROOT / "checkpoints" / task / variant
