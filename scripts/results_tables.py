@@ -4,6 +4,7 @@
     .venv/bin/python scripts/results_tables.py --table3 runs/table3 --distance runs/distance --ablations runs/ablations
     .venv/bin/python scripts/results_tables.py --look runs/look/*.json          # `msarnn look --out` reports
     .venv/bin/python scripts/results_tables.py --curve runs/curve              # success against training time
+    .venv/bin/python scripts/results_tables.py --table3 runs/table3 --baselines runs/baselines-take_kettle runs/baselines-open_microwave
 
 Every cell is k/n, rate and the 99% Wilson interval of the final stage (stage 1 beside it where the
 paper's Table II gives it), computed by `sim.report.summarize` from the episodes.jsonl records.
@@ -104,6 +105,53 @@ def ablation_table(run: Path, tasks: list[str], policies: list[str]) -> list[str
     return out
 
 
+BASELINE_TASKS = ("take_kettle", "open_microwave")
+BASELINE_POLICIES = ("msa", "act", "act_ap", "dp")
+
+
+def baseline_rows(msa_run: Path | None, runs: list[Path]) -> dict:
+    """(task, condition, policy) → row over the msa sweep (Table III protocol) and the baseline sweeps."""
+    records = [r for run in runs for r in load_episodes(run)]
+    if msa_run is not None:
+        records += [r for r in load_episodes(msa_run) if r["policy"] == "msa" and r["task"] in BASELINE_TASKS]
+    return {(r.task, r.condition, r.policy): r for r in summarize(records)}
+
+
+def baseline_table(msa_run: Path | None, runs: list[Path]) -> list[str]:
+    """MSARNN beside ACT, ACT+AP and DP: one row per task and condition, pooled rows per protocol."""
+    rows = baseline_rows(msa_run, runs)
+    pols = [p for p in BASELINE_POLICIES if any(k[2] == p for k in rows)]
+    out = ["| task | condition | " + " | ".join(pols) + " |", "|---|---|" + "---|" * len(pols)]
+    conds = ("nominal",) + DISTURBANCES
+    for t in BASELINE_TASKS:
+        for c in conds:
+            out.append(f"| {t} | {c} | " + " | ".join(cell(rows[(t, c, p)].final) if (t, c, p) in rows else "–"
+                                                      for p in pols) + " |")
+    for label, sel in (("nominal (Table II)", ("nominal",)), ("disturbances (Table III)", DISTURBANCES),
+                       ("all conditions", conds)):
+        out.append(f"| **both tasks** | {label} | " + " | ".join(
+            pooled([rows[(t, c, p)].final for t in BASELINE_TASKS for c in sel if (t, c, p) in rows]) for p in pols) + " |")
+    return out
+
+
+def baseline_stages(msa_run: Path | None, runs: list[Path]) -> list[str]:
+    """Nominal condition per stage (Table II's columns), movement and latency for every policy."""
+    rows = baseline_rows(msa_run, runs)
+    out = ["| task | policy | stages (k/n) | final (k/n, 99% CI) | taught / unseen starts | movement (cm) | latency (ms) | clipped / episode |",
+           "|---|---|---|---|---|---|---|---|"]
+    for t in BASELINE_TASKS:
+        for p in BASELINE_POLICIES:
+            r = rows.get((t, "nominal", p))
+            if not r:
+                continue
+            st = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
+            starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items())
+            mv = f"{100 * r.movement_mean_m:.1f} ± {100 * r.movement_std_m:.1f}" if r.movement_mean_m is not None else "–"
+            lat = f"{r.latency_mean_ms:.1f} ± {r.latency_std_ms:.1f}" if r.latency_mean_ms is not None else "–"
+            out.append(f"| {t} | {p} | {st} | {cell(r.final)} | {starts} | {mv} | {lat} | {r.clipped / r.n:.1f} |")
+    return out
+
+
 def look_table(files: list[Path]) -> list[str]:
     """One row per `msarnn look --out` report: the object swap, tracking and closed-loop figures."""
     import json
@@ -161,7 +209,15 @@ def main() -> None:
     ap.add_argument("--look", type=Path, nargs="+")
     ap.add_argument("--curve", type=Path)
     ap.add_argument("--policy", default="msa")
+    ap.add_argument("--baselines", type=Path, nargs="+",
+                    help="baseline sweep folders (runs/baselines-<task>); with --table3 the msa rows come from there")
     args = ap.parse_args()
+    if args.baselines:
+        print("### MSARNN and the baselines (take_kettle, open_microwave)\n")
+        print("\n".join(baseline_table(args.table3, args.baselines)))
+        print("\n### Nominal condition per stage, movement, latency\n")
+        print("\n".join(baseline_stages(args.table3, args.baselines)))
+        return
     if args.look:
         print("### Does it look (`msarnn look`)\n")
         print("\n".join(look_table(args.look)))
