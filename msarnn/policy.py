@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from msarnn.checkpoint import load_checkpoint
+from msarnn.checkpoint import CheckpointError, load_checkpoint
+from msarnn.config import VARIANTS
 from msarnn.data import BASE, MotorNormalizer, from_start_frame, resize_images, to_model_images, to_start_frame
 from msarnn.model import MSARNN
 from robot_hal.loop import PolicyAction
@@ -70,6 +71,10 @@ class MSARNNPolicy:
         if threads is not None:
             torch.set_num_threads(int(threads))
         ckpt = load_checkpoint(path, expect_variant=expect_variant)
+        if ckpt.model_config.variant not in VARIANTS:
+            raise CheckpointError(f"{ckpt.path}: variant {ckpt.model_config.variant!r} is a baseline, not MSARNN; "
+                                  f"load it with msarnn.policies.load_policy (MSARNN-only tools such as "
+                                  f"`msarnn look` and `msarnn export` do not apply to it)")
         if bf16 is None:
             bf16 = bool(((ckpt.meta.get("train_config") or {}).get("run") or {}).get("bf16", False))
         policy = cls(ckpt.build_model(device), ckpt.normalizer, device=device, bf16=bf16, checkpoint_path=ckpt.path,

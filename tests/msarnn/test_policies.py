@@ -69,3 +69,10 @@ def test_adapter_point_for_vla_policies(tmp_path):
     (folder / "adapter.json").write_text(json.dumps({"kind": "nope"}))
     with pytest.raises(ValueError, match="registered adapters"):
         load_policy(folder)
+
+
+def test_msarnn_only_tools_refuse_a_baseline_checkpoint(tmp_path):
+    from msarnn.policy import MSARNNPolicy
+
+    with pytest.raises(CheckpointError, match="is a baseline, not MSARNN"):
+        MSARNNPolicy.from_checkpoint(_act_checkpoint(tmp_path / "a"), threads=None)
