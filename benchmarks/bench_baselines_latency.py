@@ -59,13 +59,17 @@ def main() -> int:
     ap.add_argument("--data", default=None, help="demonstrations to replay (default: /work/main/data/v2/<task> or data/v2/<task>)")
     ap.add_argument("--steps", type=int, default=300, help="timed steps per policy (after 10 warm-up steps)")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--root", type=Path, default=None,
+                    help="folder holding one checkpoint folder per variant (default: checkpoints/<task>); latency does "
+                         "not depend on the weights, so any checkpoint of the same architecture times the same")
     ap.add_argument("--json", default=None, help="also write the figures here")
     args = ap.parse_args()
     torch.set_num_threads(1)
     data = Path(args.data) if args.data else next(p for p in (ROOT / "data" / "v2" / args.task,
                                                               Path("/work/main/data/v2") / args.task) if p.is_dir())
     obs = recorded_observations(data)
-    policies = {v: load_policy(ROOT / "checkpoints" / args.task / v) for v in args.variants.split(",")}
+    root = args.root or ROOT / "checkpoints" / args.task
+    policies = {v: load_policy(root / v) for v in args.variants.split(",")}
     times: dict[str, list[float]] = {v: [] for v in policies}
     queries: dict[str, list[float]] = {v: [] for v in policies}
     for p in policies.values():
