@@ -291,9 +291,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(o.smooth_weight >= 0, "[optim] smooth_weight must be ≥ 0")
     need(o.keypoint_weight >= 0 and math.isfinite(o.keypoint_weight), "[optim] keypoint_weight must be a finite number ≥ 0")
     need(o.chunk_weight >= 0 and math.isfinite(o.chunk_weight), "[optim] chunk_weight must be a finite number ≥ 0")
-    need((o.chunk_weight > 0) == (m.chunk_horizon > 0),
-         f"[optim] chunk_weight = {o.chunk_weight} and [model] chunk_horizon = {m.chunk_horizon}: set both (the chunk "
-         "term on) or neither (off)")
+    need(o.chunk_weight == 0 or m.chunk_horizon > 0,
+         f"[optim] chunk_weight = {o.chunk_weight} needs a chunk head: set [model] chunk_horizon > 0 (or the weight to 0)")
     need(d.window == 0 or m.chunk_horizon < d.window,
          f"[model] chunk_horizon = {m.chunk_horizon} must be shorter than [data] window = {d.window}")
     need(r.device in DEVICES, f"[run] device {r.device!r} not in {list(DEVICES)}")

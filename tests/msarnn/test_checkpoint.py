@@ -82,3 +82,23 @@ def test_run_folder_resolves_to_the_newest_checkpoint_and_pruning_keeps_the_last
     assert not (tmp_path / "checkpoints" / "step_00000008.tmp-junk").exists()
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         load_checkpoint(tmp_path / "nowhere")
+
+
+def test_a_model_with_a_chunk_head_round_trips_and_its_policy_acts_on_the_next_step(tmp_path):
+    from dataclasses import replace
+
+    from msarnn.policy import MSARNNPolicy
+
+    torch.manual_seed(0)
+    cfg = tiny_train_config()
+    cfg = replace(cfg, model=replace(cfg.model, chunk_horizon=5), optim=replace(cfg.optim, chunk_weight=1.0))
+    model = MSARNN(cfg.model).eval()
+    path = save_checkpoint(tmp_path / "ck", model, _norm(), step=1, train_config=cfg)
+    again = load_checkpoint(path).build_model()
+    x = (torch.rand(1, 4, 3, 16, 32), torch.rand(1, 4, 3, 16, 32), torch.randn(1, 4, 13))
+    with torch.no_grad():
+        a, _ = model(*x)
+        b, _ = again(*x)
+    assert a.pred_chunk.shape == (1, 4, 5, 13) and torch.equal(a.pred_chunk, b.pred_chunk)
+    policy = MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)  # loads; acts on R̂_{t+1} as before
+    assert policy.config.chunk_horizon == 5

@@ -80,8 +80,7 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
 
 
 @pytest.mark.parametrize("model, optim, words", [
-    ({"chunk_horizon": 10}, {}, "set both"),
-    ({}, {"chunk_weight": 1.0}, "set both"),
+    ({}, {"chunk_weight": 1.0}, "needs a chunk head"),
     ({"chunk_horizon": -1}, {}, "chunk_horizon must be ≥ 0"),
     ({"chunk_horizon": 60}, {"chunk_weight": 1.0}, "shorter than [data] window = 50"),
 ])
