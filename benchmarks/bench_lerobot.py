@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_lerobot.py --data data/v2/take_kettle --episodes 2
 
 Copies the first N episodes of a dataset folder, exports them with each codec
-(`sim.lerobot_format.export_lerobot`), reads them back (`read_lerobot`, what training uses) and
+(`dataio.lerobot_format.export_lerobot`), reads them back (`read_lerobot`, what training uses) and
 prints the export size, whether the motor/target/stage arrays are identical, and the mean / p99 /
 max absolute image error in uint8 grey levels.
 """
@@ -26,8 +26,8 @@ def main(argv=None) -> int:
     ap.add_argument("--data", default="data/v2/take_kettle")
     ap.add_argument("--episodes", type=int, default=2)
     args = ap.parse_args(argv)
-    from sim.dataset import list_episodes, load_episode
-    from sim.lerobot_format import export_lerobot, read_lerobot
+    from dataio.dataset import list_episodes, load_episode
+    from dataio.lerobot_format import export_lerobot, read_lerobot
 
     files = list_episodes(args.data)[: args.episodes]
     with tempfile.TemporaryDirectory() as d:

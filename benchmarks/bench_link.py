@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_link.py --seconds 10 --images raw
 
 Rows 1-2 (servo on the robot, what ships): a robot server (robot_hal.zmq_server) runs in its own
-process with the twin behind it (sim.twin_server.TwinEpisodes, rendering both eyes each period);
+process with the twin behind it (studies.twin_server.TwinEpisodes, rendering both eyes each period);
 this process runs RealRobotDriver over ZmqTransport at 10 Hz on the monotonic clock — command a
 small sine on arm j1, sleep out the period, observe (joint state + stereo pair) — and prints
   * observe round trip [ms]: request sent -> reply decoded, images included (median, p99);
@@ -49,8 +49,8 @@ def _pct(a, q):
 # ------------------------------------------------------------------ child processes
 def serve(address: str, scenario: str, stats_path: str, seconds: float) -> None:
     from robot_hal.zmq_server import RobotServer
-    from sim.scenario import load_scenario
-    from sim.twin_server import TwinEpisodes
+    from studies.scenario import load_scenario
+    from studies.twin_server import TwinEpisodes
 
     server = RobotServer(TwinEpisodes(load_scenario(scenario)), bind=address)
     print(server.address, flush=True)

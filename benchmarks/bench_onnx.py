@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     from msarnn.onnx_export import OnnxPolicy, export_onnx
     from msarnn.policy import MSARNNPolicy
     from sim.episode import run_task_episode
-    from sim.scenario import load_scenario
+    from studies.scenario import load_scenario
     from sim.tasks import TaskConfig
     from sim.world import World, WorldConfig
 

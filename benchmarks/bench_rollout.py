@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.rollout import run_scenario_episode
-from sim.scenario import PolicyRef, Sweep, load_scenario
-from sim.sweep import run_sweep
+from studies.rollout import run_scenario_episode
+from studies.scenario import PolicyRef, Sweep, load_scenario
+from studies.sweep import run_sweep
 from sim.world import World, WorldConfig
 
 ROOT = Path(__file__).resolve().parents[1]

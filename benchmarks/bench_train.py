@@ -37,7 +37,7 @@ from msarnn.config import TrainConfig, apply_overrides, recipe, validate  # noqa
 from msarnn.data import MotorNormalizer, SequenceSampler, load_episodes, split_indices  # noqa: E402
 from msarnn.loss import alpha_at, msarnn_loss  # noqa: E402
 from msarnn.train import build_model  # noqa: E402
-from sim.dataset import Episode, episode_path, write_episode  # noqa: E402
+from dataio.dataset import Episode, episode_path, write_episode  # noqa: E402
 
 T_EP = 150
 H_IMG, W_IMG = 128, 256

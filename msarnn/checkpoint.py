@@ -34,8 +34,8 @@ from safetensors import safe_open
 from msarnn.config import (VARIANTS, ConfigError, ModelConfig, TrainConfig, config_to_dict, model_config_from_dict,
                            validate)
 from msarnn.data import MotorNormalizer
-from sim.atomic import apply_umask
-from sim.errors import decode_utf8, is_finite_number
+from dataio.atomic import apply_umask
+from dataio.errors import decode_utf8, is_finite_number
 
 CHECKPOINT_FORMAT = 1
 MODEL_FILE = "model.safetensors"

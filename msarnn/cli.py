@@ -28,7 +28,7 @@ import traceback
 from pathlib import Path
 
 from msarnn.argtypes import count, names, number
-from sim.errors import InputError
+from dataio.errors import InputError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,7 +62,7 @@ def _cmd_info(args) -> int:
 
 # -------------------------------------------------------------------------------------------- collect
 def _cmd_collect(args) -> int:
-    from sim.collect import collect
+    from studies.collect import collect
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance, placements=args.placements)
@@ -72,8 +72,8 @@ def _cmd_collect(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    from sim.dataset import load_episode
-    from sim.video import episode_frames, write_mp4, write_strip
+    from dataio.dataset import load_episode
+    from studies.video import episode_frames, write_mp4, write_strip
 
     out = Path(args.out or Path(args.episode).with_suffix(".png"))
     if out.suffix not in (".png", ".mp4"):
@@ -91,7 +91,7 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_check_data(args) -> int:
-    from sim.collect import check_dataset
+    from studies.collect import check_dataset
 
     problems = check_dataset(args.data)
     for p in problems:
@@ -102,7 +102,7 @@ def _cmd_check_data(args) -> int:
 
 
 def _cmd_export_dataset(args) -> int:
-    from sim.lerobot_format import export_lerobot
+    from dataio.lerobot_format import export_lerobot
 
     summary = export_lerobot(args.data, args.out, codec=args.codec, crf=args.crf)
     print(json.dumps(summary, indent=2))
@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("data")
     p.set_defaults(func=_cmd_check_data)
 
-    from sim.lerobot_format import CODECS, FORMATS
+    from dataio.lerobot_format import CODECS, FORMATS
 
     p = _sub(sub, "export-dataset", "write a dataset folder as a LeRobot v3.0 dataset (parquet + mp4; docs/datasets.md)",
              "msarnn export-dataset --data data/take_kettle --format lerobot --out exports/take_kettle")
@@ -271,14 +271,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ------------------------------------------------------------------------------ eval / sweep / demo
 def _print_rows(rows, out) -> None:
-    from sim.report import to_markdown
+    from studies.report import to_markdown
 
     print(to_markdown(rows, title=f"Results ({out})"))
 
 
 def _cmd_eval(args) -> int:
-    from sim.scenario import PolicyRef, Sweep, load_scenario
-    from sim.sweep import run_sweep
+    from studies.scenario import PolicyRef, Sweep, load_scenario
+    from studies.sweep import run_sweep
 
     if args.robot is not None:
         return _cmd_eval_robot(args)
@@ -298,8 +298,8 @@ def _cmd_eval(args) -> int:
 
 
 def _cmd_eval_robot(args) -> int:
-    from sim.remote_eval import run_remote_eval
-    from sim.scenario import load_scenario
+    from studies.remote_eval import run_remote_eval
+    from studies.scenario import load_scenario
 
     for flag in ("video", "traces"):
         if getattr(args, flag):
@@ -318,8 +318,8 @@ def _cmd_serve_twin(args) -> int:
     import signal
 
     from robot_hal.zmq_server import RobotServer
-    from sim.scenario import load_scenario
-    from sim.twin_server import TwinEpisodes
+    from studies.scenario import load_scenario
+    from studies.twin_server import TwinEpisodes
 
     scn = load_scenario(args.scenario)
     if args.episodes is not None:
@@ -353,7 +353,7 @@ def _cmd_make_keys(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from sim.sweep import run_sweep
+    from studies.sweep import run_sweep
 
     _prepare_out(Path(args.out), args, "sweep")
     rows = run_sweep(args.sweep, args.out, workers=args.workers, resume=args.resume, episodes=args.episodes,
@@ -365,7 +365,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from sim.report import write_report
+    from studies.report import write_report
 
     rows = write_report(args.run)
     _print_rows(rows, args.run)
@@ -374,7 +374,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_pca(args) -> int:
-    from msarnn.analysis import load_traces, motor_state_pca, plot_pca, summary_lines
+    from studies.analysis import load_traces, motor_state_pca, plot_pca, summary_lines
 
     if Path(args.out).suffix != ".png":
         raise InputError(f"--out {args.out}: suffix {Path(args.out).suffix or '(none)'!r} is not allowed; allowed: .png")
@@ -391,7 +391,7 @@ def _cmd_pca(args) -> int:
 
 
 def _cmd_look(args) -> int:
-    from sim.look import format_report, look_check
+    from studies.look import format_report, look_check
 
     if args.out:
         check_new_file(Path(args.out), "--out", args.overwrite)
@@ -399,7 +399,7 @@ def _cmd_look(args) -> int:
                         seed=args.seed, scenario=args.scenario, log=lambda s: print(f"[msarnn look] {s}", flush=True))
     print(format_report(report))
     if args.out:
-        from sim.atomic import atomic_write_text
+        from dataio.atomic import atomic_write_text
 
         atomic_write_text(args.out, json.dumps(report, indent=1))
         print(f"wrote {args.out}")
@@ -412,7 +412,7 @@ def _cmd_export(args) -> int:
         import onnx  # noqa: F401
     except ImportError as e:
         raise InputError(f"msarnn export needs onnx and onnxruntime ({e.name} missing): pip install -e '.[deploy]'") from None
-    from sim.rollout import resolve_checkpoint
+    from studies.rollout import resolve_checkpoint
 
     out = Path(args.onnx)
     if out.suffix != ".onnx":
@@ -425,8 +425,8 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from sim.demo import demo_sweeps
-    from sim.sweep import run_sweep
+    from studies.demo import demo_sweeps
+    from studies.sweep import run_sweep
 
     sweeps = demo_sweeps(args.sweep)
     out = Path(args.out) if args.out is not None else _fresh_demo_folder(Path("runs"), resume=args.resume)
@@ -452,7 +452,7 @@ def _cmd_demo(args) -> int:
 def _fresh_demo_folder(root: Path, resume: bool = False) -> Path:
     """The demo's default folder: runs/demo, or the first runs/demo-N that holds no run yet, so running
     the README's main command again never deletes nor refuses (with --resume: the newest one)."""
-    from sim.report import EPISODES_FILE
+    from studies.report import EPISODES_FILE
 
     candidates = [root / "demo"] + [root / f"demo-{n}" for n in range(2, 10_000)]
     used = [c for c in candidates if (c / EPISODES_FILE).exists()]
@@ -462,7 +462,7 @@ def _fresh_demo_folder(root: Path, resume: bool = False) -> Path:
 
 
 def _prepare_out(out: Path, args, command: str) -> None:
-    from sim.runfolder import prepare_run_folder
+    from studies.runfolder import prepare_run_folder
 
     removed = prepare_run_folder(out, resume=args.resume, overwrite=args.overwrite)
     if removed:
@@ -510,9 +510,9 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from robot_hal.transport import HardwareFault, HardwareNotConfigured, TransportError
     from robot_hal.urdf_spec import UrdfError
     from robot_hal.zmq_keys import SecurityError
-    from sim.dataset import DatasetError
-    from sim.ray_backend import RayUnavailable
-    from sim.scenario import ScenarioError
+    from dataio.dataset import DatasetError
+    from studies.ray_backend import RayUnavailable
+    from studies.scenario import ScenarioError
 
     return (RayUnavailable, InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
             SecurityError, HardwareFault, HardwareNotConfigured, TransportError)

@@ -26,7 +26,7 @@ import typing
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
-from sim.atomic import atomic_write_text
+from dataio.atomic import atomic_write_text
 
 VARIANTS = ("msa", "sa", "mono")
 RECIPES = ("paper", "cpu")
@@ -314,7 +314,7 @@ def load_toml(path: str | Path) -> dict:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
         raise ConfigError("reading TOML configs needs Python ≥ 3.11 (tomllib)") from None
-    from sim.errors import read_text_utf8
+    from dataio.errors import read_text_utf8
 
     path = Path(path)
     try:

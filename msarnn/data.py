@@ -51,7 +51,7 @@ import torch.nn.functional as F
 
 from msarnn.config import DataConfig
 from msarnn.preprocess import resize_images  # noqa: F401  (torch-free home; re-exported)
-from sim.dataset import DatasetError, list_episodes, load_episode
+from dataio.dataset import DatasetError, list_episodes, load_episode
 
 STD_FLOOR = 1e-3
 
@@ -140,7 +140,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
                   log: Callable[[str], None] | None = None, min_length: int = 3) -> EpisodeData:
     """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA). A LeRobot v3.0
     folder (meta/info.json) is read by msarnn.data_lerobot instead."""
-    from sim.lerobot_format import is_lerobot_dataset
+    from dataio.lerobot_format import is_lerobot_dataset
 
     if is_lerobot_dataset(data_dir):
         from msarnn.data_lerobot import load_lerobot_episodes

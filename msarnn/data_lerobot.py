@@ -3,7 +3,7 @@
     data = load_lerobot_episodes("exports/take_kettle", height=32, width=64)   # -> msarnn.data.EpisodeData
 
 `msarnn.data.load_episodes` dispatches here when `--data` holds meta/info.json, so `msarnn train
---data FOLDER` takes either layout. Episodes are read with `sim.lerobot_format.read_lerobot`
+--data FOLDER` takes either layout. Episodes are read with `dataio.lerobot_format.read_lerobot`
 (state and action exact, images decoded from the mp4s) and resized once like .npz episodes; their
 names are the source .npz names, so checkpoints record the same train/validation episode names.
 """
@@ -15,8 +15,8 @@ from typing import Callable
 import numpy as np
 
 from msarnn.data import EpisodeData, episode_to_tensors
-from sim.dataset import DatasetError
-from sim.lerobot_format import read_lerobot
+from dataio.dataset import DatasetError
+from dataio.lerobot_format import read_lerobot
 
 
 def load_lerobot_episodes(root: str | Path, height: int, width: int, log: Callable[[str], None] | None = None,

@@ -44,8 +44,8 @@ from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, c
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.model import MSARNN
-from sim.atomic import atomic_write_text
-from sim.progress import log_above, progress
+from dataio.atomic import atomic_write_text
+from dataio.progress import log_above, progress
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
@@ -69,8 +69,8 @@ class TrainResult:
 
 def dataset_task(data_dir: str | Path) -> str | None:
     """The task the episodes in `data_dir` demonstrate (from the first episode's metadata), or None."""
-    from sim.dataset import list_episodes, read_meta
-    from sim.lerobot_format import is_lerobot_dataset, lerobot_task
+    from dataio.dataset import list_episodes, read_meta
+    from dataio.lerobot_format import is_lerobot_dataset, lerobot_task
 
     if is_lerobot_dataset(data_dir):
         return lerobot_task(data_dir)
@@ -175,7 +175,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
           on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
     """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
     `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
-    (sim.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA."""
+    (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA."""
     cfg = validate(cfg)
     run_dir = Path(run_dir)
     existing = ckpt_io.step_checkpoints(run_dir)

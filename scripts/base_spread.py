@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=None, help="demonstrations (default data/TASK)")
     args = ap.parse_args()
 
-    from sim.dataset import list_episodes, load_episode
+    from dataio.dataset import list_episodes, load_episode
 
     t = args.step
     demos = []

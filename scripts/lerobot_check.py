@@ -3,7 +3,7 @@
     python scripts/lerobot_check.py EXPORTED_FOLDER      # with a Python that has lerobot (docs/datasets.md)
 
 Every frame's observation.state and action must equal ours bit for bit; it prints the largest
-difference between LeRobot's decoded images and sim.lerobot_format's decode of the same videos.
+difference between LeRobot's decoded images and dataio.lerobot_format's decode of the same videos.
 
 The PyPI torchvision wheel is a CUDA build whose compiled ops cannot load beside the CPU torch 2.13
 this venv borrows; torchvision then fails at import on registering fake kernels for two ops. Declaring
@@ -29,8 +29,8 @@ for k, v in item.items():
     print("  ", k, tuple(v.shape) if hasattr(v, "shape") else v)
 print("tasks:", ds.meta.tasks.to_dict())
 print("stats observation.images.left mean:", ds.meta.stats["observation.images.left"]["mean"].ravel())
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this project, for sim.lerobot_format
-from sim.lerobot_format import read_lerobot
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this project, for dataio.lerobot_format
+from dataio.lerobot_format import read_lerobot
 eps = [ep for _, ep in read_lerobot(root)]
 worst = 0
 for i in range(len(ds)):

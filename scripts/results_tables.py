@@ -6,14 +6,14 @@
     .venv/bin/python scripts/results_tables.py --curve runs/curve              # success against training time
 
 Every cell is k/n, rate and the 99% Wilson interval of the final stage (stage 1 beside it where the
-paper's Table II gives it), computed by `sim.report.summarize` from the episodes.jsonl records.
+paper's Table II gives it), computed by `studies.report.summarize` from the episodes.jsonl records.
 """
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from sim.report import StageStat, load_episodes, summarize, wilson_interval
+from studies.report import StageStat, load_episodes, summarize, wilson_interval
 
 TASKS = ("place_coffee", "open_microwave", "take_kettle", "retrieve_clothing")
 DISTURBANCES = ("visual_distractor", "low_light", "unseen_background")

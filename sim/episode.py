@@ -10,14 +10,14 @@ The loop is robot_hal.loop.run_episode (observe -> policy -> safety -> ruckig se
 per-step callback (`on_step(t, obs, action, result, flags)`) for recording datasets or videos.
 
 What the task adds to the loop lives in one place, `TaskSteps`, used by `run_task_episode` (the
-loop calls the policy) and by `sim.envs` (a Gymnasium caller owns the loop and hands in targets):
+loop calls the policy) and by `studies.envs` (a Gymnasium caller owns the loop and hands in targets):
 
     steps = TaskSteps(world)
     obs = steps.reset()                        # flags cleared, robot at the task's start pose
     obs, res, flags = steps.step(target)       # robot.command(target) -> task.update() -> observe()
 
-`scenario_world(spec, render)` builds the World of one scenario episode (`sim.scenario.EpisodeSpec`),
-the same for the sweep runner (`sim.rollout`) and the Gymnasium environments.
+`scenario_world(spec, render)` builds the World of one scenario episode (`studies.scenario.EpisodeSpec`),
+the same for the sweep runner (`studies.rollout`) and the Gymnasium environments.
 """
 from __future__ import annotations
 

@@ -5,7 +5,7 @@
     after every physics substep:  handles.update(sim_time)    # moves the "moving" distractors
     handles.remove()                                           # optional: delete what was added
 
-`spec` is a `sim.scenario.EpisodeSpec` (every value concrete). `client` is a BulletClient (never the
+`spec` is a `studies.scenario.EpisodeSpec` (every value concrete). `client` is a BulletClient (never the
 global client). `table_frame` is the table top: `.center` (x, y, z) of the top surface [m] in the
 world, `.size` (x, y) [m] and `.yaw` [rad] (sim.tasks.TableFrame), or a tuple (cx, cy, cz, sx, sy,
 yaw). Table frame: origin at the top-surface centre, +x away from the robot (the robot approaches

@@ -33,7 +33,7 @@ CONTROL_RATE_HZ = 10.0
 @dataclass(frozen=True)
 class WorldConfig:
     """task: a name in sim.tasks.TASK_REGISTRY; seed: drives every random draw of the episode;
-    visual: an episode's concrete visual conditions (sim.scenario.EpisodeSpec) or None for nominal;
+    visual: an episode's concrete visual conditions (studies.scenario.EpisodeSpec) or None for nominal;
     render: False skips camera rendering (images are zeros) for fast physics-only runs."""
 
     task: str

@@ -60,8 +60,8 @@ def truncate(path: Path, fraction: float = 0.5) -> Path:
 
 
 def episode(path: Path, task: str = "take_kettle", T: int = 4) -> Path:
-    """A small valid episode file (sim.dataset schema v1)."""
-    from sim.dataset import Episode, write_episode
+    """A small valid episode file (dataio.dataset schema v1)."""
+    from dataio.dataset import Episode, write_episode
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 255, (T, 8, 16, 3), dtype=np.uint8)
@@ -73,7 +73,7 @@ def episode(path: Path, task: str = "take_kettle", T: int = 4) -> Path:
 
 
 def record(**changes) -> dict:
-    """One valid episodes.jsonl record (sim.rollout's fields)."""
+    """One valid episodes.jsonl record (studies.rollout's fields)."""
     rec = {"task": "take_kettle", "condition": "nominal", "label": "No Disturbance", "policy": "msa",
            "episode": 0, "seed": 1, "start_kind": "taught", "lateral_offset": 0.0, "stages": {"grasp": True, "lift": False},
            "success": False, "movement_distance_m": 0.5, "latency_ms": {"mean": 3.0, "std": 0.5, "n": 150},

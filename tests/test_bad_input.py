@@ -474,7 +474,7 @@ def test_debug_shows_the_traceback(tmp_path, capsys):
 
 def test_not_found_lists_each_folder_once(tmp_path, monkeypatch):
     """The candidates of a relative checkpoint path are listed once each even when cwd is the root."""
-    from sim.rollout import PROJECT_ROOT, resolve_checkpoint
+    from studies.rollout import PROJECT_ROOT, resolve_checkpoint
 
     monkeypatch.chdir(PROJECT_ROOT)
     with pytest.raises(FileNotFoundError) as e:
@@ -489,7 +489,7 @@ def test_distractors_in_the_target_frame_are_placed_around_the_target(tmp_path):
     the target's position to sim.visual.apply_visuals."""
     from dataclasses import replace
 
-    from sim.scenario import load_scenario
+    from studies.scenario import load_scenario
     from sim.tasks import TaskConfig
     from sim.world import World, WorldConfig
 
@@ -510,7 +510,7 @@ def test_distractors_in_the_target_frame_are_placed_around_the_target(tmp_path):
 
 def test_written_files_follow_the_umask(tmp_path):
     """Atomic writes and checkpoint folders got 0600 / 0700 whatever the umask."""
-    from sim.atomic import atomic_write_text
+    from dataio.atomic import atomic_write_text
 
     old = os.umask(0o022)
     try:
@@ -564,7 +564,7 @@ def test_the_readme_eval_example_names_a_checkpoint_training_keeps():
 def test_a_resumed_collection_does_not_count_a_truncated_episode(tmp_path):
     """_recorded counted every episode_*.npz as kept; a cut file is now set aside (renamed, not
     deleted) and its attempt runs again, and a success logged without its file is run again too."""
-    from sim.collect import ATTEMPTS_FILE, _recorded
+    from studies.collect import ATTEMPTS_FILE, _recorded
 
     episode(tmp_path / "episode_000000.npz")
     truncate(episode(tmp_path / "episode_000001.npz"))
@@ -578,7 +578,7 @@ def test_a_resumed_collection_does_not_count_a_truncated_episode(tmp_path):
 
 def test_overwrite_replaces_only_the_run_outputs(tmp_path):
     """--overwrite removes an earlier run's results, never a user's other files."""
-    from sim.runfolder import prepare_run_folder
+    from studies.runfolder import prepare_run_folder
 
     run = episode_log(tmp_path / "run", [record()])
     (run / "report.md").write_text("r")

@@ -56,7 +56,7 @@ def _file_parser(tmp_path: Path, name: str, parse):
 
 # ------------------------------------------------------------------------------------ scenario
 def test_fuzz_scenario(tmp_path):
-    from sim.scenario import ScenarioError, load_scenario
+    from studies.scenario import ScenarioError, load_scenario
 
     tree = json.loads(load_scenario(ROOT / "scenarios" / "take_kettle" / "visual_distractor.toml").resolved_json)
     tree["distractors"] = tree["distractors"][0]  # one [distractors] table (dump_toml writes top-level tables)
@@ -71,7 +71,7 @@ def test_fuzz_scenario(tmp_path):
 
 
 def test_fuzz_sweep(tmp_path):
-    from sim.scenario import ScenarioError, load_sweep
+    from studies.scenario import ScenarioError, load_sweep
 
     tree = {"name": "f", "description": "d", "scenarios": [str(NOMINAL), str(ROOT / "scenarios/place_coffee/*.toml")],
             "episodes": 2, "policies": ["expert", str(SHIPPED_CKPT)]}
@@ -143,7 +143,7 @@ def test_fuzz_urdf(tmp_path):
 
 # ------------------------------------------------------------------------------- dataset episode
 def test_fuzz_dataset_episode(tmp_path):
-    from sim.dataset import DatasetError, load_episode
+    from dataio.dataset import DatasetError, load_episode
 
     src = episode(tmp_path / "good.npz")
     good = src.read_bytes()
@@ -202,7 +202,7 @@ def test_fuzz_checkpoint(tmp_path):
 
 # ----------------------------------------------------------------------------------- episode log
 def test_fuzz_episode_log(tmp_path):
-    from sim.report import ReportError, load_episodes, summarize, to_markdown
+    from studies.report import ReportError, load_episodes, summarize, to_markdown
 
     recs = [record(episode=i, stages={"grasp": i % 2 == 0, "lift": i % 3 == 0}) for i in range(4)]
     good = "".join(json.dumps(r) + "\n" for r in recs).encode()
@@ -227,8 +227,8 @@ def test_fuzz_episode_log(tmp_path):
 
 
 def test_fuzz_traces(tmp_path):
-    from msarnn.analysis import load_traces
-    from sim.report import ReportError
+    from studies.analysis import load_traces
+    from studies.report import ReportError
 
     run_dir = tmp_path / "run"
     trace = run_dir / "traces" / "ep.npz"

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from msarnn.config import DataConfig, ModelConfig, OptimConfig, RunConfig, TrainConfig
-from sim.dataset import Episode, episode_path, write_episode
+from dataio.dataset import Episode, episode_path, write_episode
 
 
 def synthetic_episode(seed: int, T: int = 12, H: int = 16, W: int = 32) -> Episode:

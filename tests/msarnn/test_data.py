@@ -6,7 +6,7 @@ from conftest import write_synthetic_dataset
 from msarnn.config import DataConfig
 from msarnn.data import (MotorNormalizer, SequenceSampler, full_sequences, load_episodes, resize_images,
                          split_indices, to_model_images)
-from sim.dataset import DatasetError
+from dataio.dataset import DatasetError
 
 
 def test_resize_is_area_averaging_and_identity_at_the_same_size():
@@ -153,7 +153,7 @@ def test_start_frame_round_trips_and_puts_the_first_pose_at_the_origin():
 
 def _with_keypoints(folder, lengths=(12, 9), shift=0.0):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, load_episode, write_episode
+    from dataio.dataset import episode_path, load_episode, write_episode
 
     for i, T in enumerate(lengths):
         ep = synthetic_episode(200 + i, T)
@@ -185,7 +185,7 @@ def test_keypoints_travel_with_windows_padding_and_shifts(tmp_path):
 def test_a_dataset_mixing_episodes_with_and_without_keypoints_is_refused(tmp_path):
     _with_keypoints(tmp_path, lengths=(12,))
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     write_episode(episode_path(tmp_path, 5), synthetic_episode(9))
     with pytest.raises(DatasetError, match="keypoints_px"):
@@ -194,7 +194,7 @@ def test_a_dataset_mixing_episodes_with_and_without_keypoints_is_refused(tmp_pat
 
 def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     ep = synthetic_episode(1)
     ep.keypoints_px = np.zeros((5, 2, 1, 2), np.float32)   # wrong length

@@ -5,7 +5,7 @@ from conftest import tiny_train_config
 from msarnn.checkpoint import load_checkpoint
 from msarnn.data import load_episodes
 from msarnn.train import dataset_task, train
-from sim.lerobot_format import export_lerobot
+from dataio.lerobot_format import export_lerobot
 
 
 def test_a_lerobot_folder_loads_like_the_npz_folder_and_trains(dataset_dir, tmp_path):

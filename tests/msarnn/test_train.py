@@ -116,7 +116,7 @@ def test_cli_trains_end_to_end_in_a_subprocess(dataset_dir, tmp_path):
 
 def test_bad_data_leaves_no_run_folder_behind(tmp_path):
     from msarnn.train import train
-    from sim.dataset import DatasetError
+    from dataio.dataset import DatasetError
 
     (tmp_path / "empty").mkdir()
     with pytest.raises(DatasetError):

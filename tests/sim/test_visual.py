@@ -13,7 +13,7 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
-from sim.scenario import DistractorSpec, load_scenario
+from studies.scenario import DistractorSpec, load_scenario
 from sim.visual import (
     NOMINAL_AMBIENT, NOMINAL_DIFFUSE, NOMINAL_SPECULAR, apply_visuals, make_texture, render_settings,
     tiny_renderer_kwargs,

@@ -1,0 +1,289 @@
+"""Collect expert demonstrations: `msarnn collect --task TASK --episodes N --out DIR [--workers K] [--seed S]`.
+
+Attempt a = 0, 1, 2, ... runs the task's scripted expert in the nominal visual condition from the
+taught lateral start `TAUGHT_LATERAL[a % 3]` at `start_distance` (0.5 m), with the task's objects at
+the taught placement `TAUGHT_PLACEMENT[(a // 3) % 3]` (a lateral offset, independent of the start:
+3 starts × 3 placements, so 54 episodes are 6 of each pair, each with the task's own jitter on
+top), with world seed `episode_seed(seed, a)`. `placements="fixed"` keeps every object at its
+nominal place (the layout of datasets collected before 2026-12-15). Each episode also records the
+image positions of the task's keypoints (`keypoints_px`, twin-only) at every observation. Successful attempts (final stage reached) are written as
+`DIR/episode_{a:06d}.npz` (dataio.dataset, atomic); every attempt — kept or not — is appended to
+`DIR/attempts.jsonl` (flushed) so failures are counted and reported. The dataset is the N
+successful attempts with the smallest indices, whatever the number of workers, so the same seed
+gives the same dataset. A killed collection restarted with the same arguments skips the attempts
+already recorded (files on disk or lines in attempts.jsonl) and continues: nothing is lost and no
+half-written episode remains (writes go to a temporary file first). On a resume every episode file
+already there is validated: one that does not load (truncated, corrupt) is not counted as kept but
+renamed aside to `episode_XXXXXX.npz.bad` (never deleted) and its attempt runs again. A folder of
+another collection (other task, seed or start distance), or one already holding more kept episodes
+than asked for, is refused before anything runs.
+
+As in the paper, demonstrations come from the taught starts and the nominal condition only: visual
+disturbances, unseen starts and longer start distances are for evaluation, never training data.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dataio.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, list_episodes, load_episode, write_episode
+from dataio.errors import InputError
+from dataio.progress import progress
+from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
+
+HORIZON = 150
+PLACEMENTS = ("taught", "fixed")
+
+
+def attempt_layout(attempt: int, placements: str = "taught") -> tuple[float, float]:
+    """(lateral start offset, lateral object offset) [m] of attempt `attempt`: 3 starts × 3 placements."""
+    if placements not in PLACEMENTS:
+        raise ValueError(f"placements {placements!r}: allowed {list(PLACEMENTS)}")
+    n = len(TAUGHT_LATERAL)
+    lateral = TAUGHT_LATERAL[attempt % n]
+    placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)] if placements == "taught" else 0.0
+    return lateral, placement
+
+
+class _KeypointRecorder:
+    """Wraps a policy: records the task keypoints' image positions at every observation it is given."""
+
+    def __init__(self, policy, world) -> None:
+        self.policy, self.world, self.rows = policy, world, []
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def step(self, obs):
+        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
+        return self.policy.step(obs)
+ATTEMPTS_FILE = "attempts.jsonl"
+SETTINGS_FILE = "collect.json"
+
+
+def episode_seed(seed: int, attempt: int) -> int:
+    """The world seed of attempt `attempt` in a collection seeded with `seed` (stable across versions)."""
+    return int(np.random.SeedSequence([seed, attempt]).generate_state(1)[0])
+
+
+def package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("stereo-msarnn")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0+unknown"
+
+
+@dataclass(frozen=True)
+class AttemptResult:
+    attempt: int
+    seed: int
+    success: bool
+    stages: dict
+    n_clipped: int
+    n_refused: int
+    wall_s: float
+
+
+def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance: float = 0.5,
+                horizon: int = HORIZON, placements: str = "taught") -> AttemptResult:
+    """Run one expert attempt (rendering on); write its episode file when it succeeds."""
+    from sim.episode import run_task_episode
+    from sim.world import World, WorldConfig
+
+    t0 = time.perf_counter()
+    wseed = episode_seed(seed, attempt)
+    lateral, placement = attempt_layout(attempt, placements)
+    cfg = TaskConfig(start_distance=start_distance, lateral_offset=lateral, object_offset=(0.0, placement))
+    lefts, rights, motors, targets, stages = [], [], [], [], []
+
+    def record(t, obs, action, res, flags):
+        lefts.append(obs.left)
+        rights.append(obs.right)
+        motors.append(obs.motor)
+        targets.append(action.target)
+        stages.append(flags)
+
+    with World(WorldConfig(task=task, seed=wseed, task_config=cfg)) as world:
+        expert = _KeypointRecorder(world.task.make_expert(), world)
+        ep = run_task_episode(world, expert, horizon, on_step=record)
+        settings = world.task.settings()
+    if ep.success:
+        meta = {
+            "schema_version": SCHEMA_VERSION,
+            "package_version": package_version(),
+            "task": task,
+            "seed": wseed,
+            "collection_seed": seed,
+            "attempt": attempt,
+            "stage_names": list(ep.stage_names),
+            "control_rate_hz": 10.0,
+            "task_settings": settings,
+            "success": True,
+            "condition": "nominal",
+        }
+        write_episode(
+            episode_path(out_dir, attempt),
+            Episode(np.stack(lefts), np.stack(rights), np.stack(motors), np.stack(targets), np.stack(stages), meta,
+                    keypoints_px=np.stack(expert.rows).astype(np.float32)),
+        )
+    return AttemptResult(attempt, wseed, ep.success, ep.stages(), ep.log.n_clipped, ep.log.n_refused,
+                         time.perf_counter() - t0)
+
+
+def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
+    """Attempt index -> success, from attempts.jsonl and the episode files on disk, and the notes of
+    what was set aside. A success counts only with a valid episode file of `task`; a file that does
+    not load is renamed to *.npz.bad (its attempt runs again); a file of another task is an error."""
+    done: dict[int, bool] = {}
+    notes: list[str] = []
+    log = out / ATTEMPTS_FILE
+    if log.exists():
+        for line in log.read_bytes().decode("utf-8", "replace").splitlines():
+            try:
+                rec = json.loads(line)
+                attempt, success = rec["attempt"], rec["success"]
+            except (json.JSONDecodeError, TypeError, KeyError):  # a line cut by a kill: that attempt runs again
+                continue
+            if isinstance(attempt, int) and not isinstance(attempt, bool) and attempt >= 0 and isinstance(success, bool):
+                done[attempt] = success
+    files = {}
+    for f in out.glob("episode_*.npz"):
+        index = f.stem.split("_", 1)[1]
+        if index.isdigit():
+            files[int(index)] = f
+    for attempt, f in sorted(files.items()):
+        try:
+            meta = load_episode(f).meta
+        except DatasetError as e:
+            bad = f.with_name(f.name + ".bad")
+            os.replace(f, bad)
+            notes.append(f"set aside {bad.name} ({e}); attempt {attempt} runs again")
+            done.pop(attempt, None)
+            continue
+        if meta.get("task") != task:
+            raise InputError(f"{f}: an episode of task {meta.get('task')!r} in a collection of task {task!r}; "
+                             f"use another --out")
+        done[attempt] = True
+    for attempt in [a for a, ok in done.items() if ok and a not in files]:
+        done.pop(attempt)  # logged as kept but its file is gone: run it again
+    return done, notes
+
+
+def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
+            start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
+            placements: str = "taught") -> dict:
+    """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict."""
+    if task not in TASK_REGISTRY:
+        raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise InputError(f"--episodes {episodes!r}: allowed an integer >= 1")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"--workers {workers!r}: allowed an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"--seed {seed!r}: allowed an integer >= 0")
+    try:
+        TaskConfig(start_distance=start_distance)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"--start-distance {start_distance!r}: {e}") from None
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file; allowed: a dataset folder (created when missing)")
+    if placements not in PLACEMENTS:
+        raise InputError(f"--placements {placements!r}: allowed {list(PLACEMENTS)}")
+    settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON,
+                "placements": placements}
+    sfile = out / SETTINGS_FILE
+    if sfile.exists():
+        try:
+            old = json.loads(sfile.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
+        if not isinstance(old, dict) or {k: old.get(k) for k in settings} != settings:
+            raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
+    elif out.is_dir() and any(out.glob("episode_*.npz")):
+        raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
+                         f"use another --out")
+    done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
+    for note in notes:
+        print(f"[collect] {out}: {note}", file=sys.stderr)
+    if sum(done.values()) > episodes:
+        raise InputError(f"{out} already holds {sum(done.values())} kept episodes, more than --episodes {episodes}; "
+                         f"ask for at least that many or use another --out (nothing is deleted)")
+    out.mkdir(parents=True, exist_ok=True)
+    if not sfile.exists():
+        sfile.write_text(json.dumps(settings, indent=2))
+    kept_before = {a for a, ok in done.items() if ok}
+    max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
+
+    def successes() -> int:
+        return sum(1 for ok in done.values() if ok)
+
+    bar = progress(episodes, f"collect {task}", initial=min(successes(), episodes), unit="ep", disable=quiet)
+    t0 = time.perf_counter()
+    next_attempt = 0
+    with open(out / ATTEMPTS_FILE, "a") as log, ProcessPoolExecutor(
+        max_workers=max(1, workers), mp_context=mp.get_context("spawn")
+    ) as pool:
+        running = {}
+        while True:
+            # keep the pool busy while recorded + running attempts might still fall short of `episodes`
+            while len(running) < max(1, workers) and successes() + len(running) < episodes and next_attempt < max_attempts:
+                if next_attempt not in done:
+                    fut = pool.submit(run_attempt, task, next_attempt, seed, str(out), start_distance, HORIZON, placements)
+                    running[fut] = next_attempt
+                next_attempt += 1
+            if not running:
+                break
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                running.pop(fut)
+                r = fut.result()
+                done[r.attempt] = r.success
+                log.write(json.dumps(r.__dict__) + "\n")
+                log.flush()
+                os.fsync(log.fileno())
+                if r.success:
+                    bar.set_postfix_str(f"attempt {r.attempt} ok ({r.wall_s:.1f}s)", refresh=False)
+                    bar.update(1)
+                else:  # shown at once: failures are rare and worth a line
+                    bar.set_postfix_str(f"attempt {r.attempt} FAILED {r.stages}")
+    bar.close()
+    # the dataset is the `episodes` successful attempts with the smallest indices
+    kept = sorted(a for a, ok in done.items() if ok)
+    for extra in kept[episodes:]:  # surplus of parallel workers, written by this run (never an earlier file)
+        if extra not in kept_before:
+            episode_path(out, extra).unlink(missing_ok=True)
+    kept = kept[:episodes]
+    failed = sorted(a for a, ok in done.items() if not ok and (not kept or a < kept[-1]))
+    summary = {
+        "task": task, "kept": len(kept), "requested": episodes, "failed_attempts": failed,
+        "attempts": len(kept) + len(failed), "wall_s": round(time.perf_counter() - t0, 1), "out": str(out),
+    }
+    if notes:
+        summary["set_aside"] = notes
+    if len(kept) < episodes:
+        summary["error"] = f"only {len(kept)} of {episodes} attempts succeeded within {max_attempts} attempts"
+    return summary
+
+
+def check_dataset(data_dir: str | Path) -> list[str]:
+    """Validate every episode file in a folder; returns the list of problems (empty when all good)."""
+    from dataio.dataset import DatasetError, load_episode
+
+    problems = []
+    for f in list_episodes(data_dir):
+        try:
+            load_episode(f)
+        except DatasetError as e:
+            problems.append(str(e))
+    return problems

@@ -1,0 +1,122 @@
+"""Closed-loop evaluation through the deployment path: RealRobotDriver -> ZeroMQ -> a robot server.
+
+    rows = run_remote_eval("configs/real_robot.twin.toml", "expert", "scenarios/take_kettle/nominal.toml",
+                           out="runs/remote/take_kettle-expert")      # what `msarnn eval --robot` runs
+
+The loop is the ordinary one (robot_hal.loop.run_episode, realtime: paced to the control period on
+the monotonic clock) on a RealRobotDriver built from the robot config; the robot is whatever serves
+the config's address — here `msarnn serve-twin --scenario FILE`, the twin standing in for the robot.
+Each episode is written to OUT/episodes.jsonl as the same record in-process evaluation writes
+(studies.rollout.episode_record), plus a `link` entry with the transport's figures; the report follows
+(studies.report.write_report). Stage results and the TCP path come from the twin's twin-only fields
+(a real robot has no such oracle: there the episode records hold the loop's own figures only).
+
+Policies: a checkpoint runs here, on the policy computer. "expert" is the task's scripted expert,
+which reads privileged simulator state: the twin server steps it on its side and sends its target
+(twin-only `privileged` request); the target then takes the same path as any policy's (driver
+safety -> network -> the robot's safety and servo).
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from robot_hal.loop import PolicyAction, run_episode
+from robot_hal.real_driver import HardwareFault, RealRobotDriver
+from studies.report import EPISODES_FILE, load_episodes, write_report
+from studies.rollout import episode_record, resolve_checkpoint
+from studies.scenario import ScenarioError, load_scenario
+
+
+class PrivilegedExpert:
+    """Twin-only: the twin server's scripted expert as a policy (one `privileged` request per step)."""
+
+    def __init__(self, driver: RealRobotDriver) -> None:
+        self.driver = driver
+
+    def reset(self) -> None:
+        pass  # the server builds the expert afresh for every episode
+
+    def step(self, obs) -> PolicyAction:
+        return PolicyAction(target=self.driver.transport.privileged_target() + self.driver.offsets, info={})
+
+
+def _summary(values: list[float]) -> dict:
+    a = np.asarray(values, dtype=np.float64) * 1e3
+    if a.size == 0:
+        return {"n": 0}
+    return {"n": int(a.size), "p50_ms": round(float(np.median(a)), 3), "p99_ms": round(float(np.percentile(a, 99)), 3),
+            "max_ms": round(float(a.max()), 3)}
+
+
+def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: str | Path, out: str | Path,
+                    episodes: int | None = None, resume: bool = False, quiet: bool = False,
+                    policy_name: str | None = None):
+    scn = load_scenario(scenario_path)
+    if episodes is not None:
+        scn = scn.with_episodes(episodes)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log_path = out / EPISODES_FILE
+    if log_path.exists() and log_path.stat().st_size > 0 and not resume:
+        raise FileExistsError(f"{out} already holds {EPISODES_FILE}; pass --resume to continue it or use another --out")
+    name = policy_name or ("expert" if policy_ref == "expert" else Path(policy_ref).stem)
+    done = {r["episode"] for r in load_episodes(out) if r["policy"] == name} if log_path.exists() else set()
+    driver = RealRobotDriver.from_config(robot_config)
+    if policy_ref == "expert":
+        policy = PrivilegedExpert(driver)
+    else:
+        from studies.rollout import _load_msarnn
+
+        policy = _load_msarnn(str(resolve_checkpoint(policy_ref)))
+        if getattr(policy, "task", None) not in (None, scn.task):
+            raise ValueError(f"checkpoint {policy_ref} was trained on task {policy.task!r}; scenario {scn.path} is {scn.task!r}")
+    (out / "remote.json").write_text(json.dumps({"robot_config": str(Path(robot_config).resolve()),
+                                                 "scenario": str(Path(scenario_path).resolve()), "policy": policy_ref},
+                                                indent=2))
+    try:
+        with open(log_path, "a") as log_file:
+            for i in range(scn.episodes):
+                if i in done:
+                    continue
+                spec = scn.episode(i)
+                transport = driver.transport
+                transport.episode_hint = i
+                before = {k: len(v) for k, v in transport.stats.items() if isinstance(v, list)}
+                t0 = time.perf_counter()
+                ep_log = run_episode(driver, policy, spec.horizon, realtime=True)
+                twin = transport.twin or {}
+                _check_twin(twin, scn, i, robot_config)
+                stats = transport.stats
+                link = {"transport": driver.config.transport.kind, "address": driver.config.transport.address,
+                        "images": driver.config.transport.images,
+                        "observe_rtt": _summary(stats["observe_rtt_s"][before["observe_rtt_s"]:]),
+                        "ack": _summary(stats["ack_s"][before["ack_s"]:]),
+                        "overruns": ep_log.n_overruns, "stale_obs": stats["stale_obs"],
+                        "stale_replies": stats["stale_replies"], "timeouts": stats["timeouts"]}
+                rec = episode_record(spec, policy_ref, name, twin["stages"], list(twin["stages"].values())[-1], ep_log,
+                                     float(twin["tcp_distance_m"]), time.perf_counter() - t0)
+                rec["link"] = link
+                log_file.write(json.dumps(rec) + "\n")
+                log_file.flush()
+                os.fsync(log_file.fileno())
+                if not quiet:
+                    print(f"episode {i}: {'ok' if rec['success'] else 'fail'} {rec['stages']}  observe p50 "
+                          f"{link['observe_rtt'].get('p50_ms')} ms, {ep_log.n_overruns} overruns", flush=True)
+    finally:
+        driver.close()
+    return write_report(out, title=f"Networked eval {scn.task}/{scn.name} via {robot_config}")
+
+
+def _check_twin(twin: dict, scn, i: int, robot_config) -> None:
+    if not twin.get("twin_only") or "stages" not in twin:
+        raise HardwareFault(f"the robot at {robot_config} reports no twin-only task stages: networked evaluation "
+                            "scores episodes on a twin server (`msarnn serve-twin`)")
+    if twin.get("scenario") != scn.name or twin.get("episode") != i:
+        raise ScenarioError(scn.path, None, f"the twin server served scenario {twin.get('scenario')!r} episode "
+                                            f"{twin.get('episode')}, this eval expects {scn.name!r} episode {i}: "
+                                            f"start serve-twin with the same --scenario")

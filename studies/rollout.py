@@ -1,0 +1,183 @@
+"""Closed-loop evaluation episodes: a scenario episode × a policy → one record (and optionally a video).
+
+    spec = load_scenario("scenarios/take_kettle/low_light.toml").episode(4)
+    rec = run_scenario_episode(spec, policy_ref="expert", policy_name="expert", video_path=None)
+    # rec: {"task", "condition", "policy", "episode", "seed", "stages": {name: bool}, "success",
+    #       "movement_distance_m", "tcp_distance_m", "latency_ms": {...}, "refused", "clipped", ...}
+
+The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
+`sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
+A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path
+(an `msarnn.policy.MSARNNPolicy`, one CPU thread). Checkpoints are loaded once per process.
+"""
+from __future__ import annotations
+
+import functools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from studies.scenario import EpisodeSpec
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def resolve_checkpoint(ref: str, base: Path | None = None) -> Path:
+    """A checkpoint path as written in a sweep or on the command line → an existing path.
+    Relative paths are tried against the working directory, `base` (the sweep file's folder) and the
+    project root, in that order."""
+    p = Path(ref)
+    candidates = [p] if p.is_absolute() else [Path.cwd() / p, *([base / p] if base else []), PROJECT_ROOT / p]
+    candidates = list(dict.fromkeys(c.resolve() for c in candidates))  # each folder once (cwd may be the root)
+    for c in candidates:
+        if c.exists():
+            return c
+    raise FileNotFoundError(f"checkpoint {ref!r} not found (tried {', '.join(str(c) for c in candidates)})")
+
+
+@functools.lru_cache(maxsize=8)
+def _load_msarnn(path: str):
+    from msarnn.policy import MSARNNPolicy
+
+    return MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)
+
+
+def make_policy(ref: str, world, base: Path | None = None):
+    """"expert" → the task's scripted expert for this world; otherwise a checkpoint path → MSARNN."""
+    if ref == "expert":
+        return world.task.make_expert()
+    policy = _load_msarnn(str(resolve_checkpoint(ref, base)))
+    task = getattr(policy, "task", None)
+    if task not in (None, world.task.name):  # studies.sweep checks this before any episode (check_policy)
+        raise ValueError(f"checkpoint {ref} was trained on task {task!r}; this scenario's task is {world.task.name!r}")
+    return policy
+
+
+def checkpoint_task(meta: dict) -> str | None:
+    """The task a checkpoint was trained on (its description's `task`, else `data.task`), or None."""
+    return meta.get("task") or (meta.get("data") or {}).get("task")
+
+
+def check_policy(ref: str, task: str, base: Path | None = None, where: str = "", _cache: dict | None = None) -> None:
+    """Everything an episode of `task` needs from policy `ref`, checked before any episode runs:
+    the checkpoint exists, its description and weights load and fit the model, and it was trained on
+    `task`. Raises FileNotFoundError or msarnn.checkpoint.CheckpointError naming the checkpoint."""
+    if ref == "expert":
+        return
+    from msarnn.checkpoint import CheckpointError, load_checkpoint
+
+    path = resolve_checkpoint(ref, base)
+    cache = {} if _cache is None else _cache
+    if path not in cache:
+        ckpt = load_checkpoint(path)
+        ckpt.build_model()  # the weights fit the architecture the description names
+        cache[path] = checkpoint_task(ckpt.meta)
+    trained = cache[path]
+    if trained is not None and trained != task:
+        raise CheckpointError(f"{path}: checkpoint was trained on task {trained!r}, but {where or 'the scenario'} "
+                              f"is task {task!r}; give this policy a {task} checkpoint")
+
+
+TRACE_KEYS = ("points_left", "points_right", "h_motor")
+
+
+def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | None = None,
+                         video_path: str | Path | None = None, base: Path | None = None,
+                         trace_path: str | Path | None = None) -> dict:
+    """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md).
+
+    `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
+    target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
+    (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
+    from sim.episode import run_task_episode, scenario_world
+
+    t0 = time.perf_counter()
+    frames: list[np.ndarray] = []
+    trace: dict[str, list] = {"motor": [], "target": [], "stages": [], **{k: [] for k in TRACE_KEYS}}
+    tcp_path = [0.0]
+    last_tcp: list = [None]
+
+    # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
+    render = policy_ref != "expert" or video_path is not None
+    with scenario_world(spec, render=render) as world:
+        policy = make_policy(policy_ref, world, base)
+
+        def on_step(t, obs, action, res, flags):
+            pos = np.asarray(world.robot.link_pose("r_tcp")[0])
+            if last_tcp[0] is not None:
+                tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
+            last_tcp[0] = pos
+            if trace_path is not None:
+                info = action.info or {}
+                trace["motor"].append(np.asarray(obs.motor, dtype=np.float32))
+                trace["target"].append(np.asarray(action.target, dtype=np.float32))
+                trace["stages"].append(np.asarray(flags, dtype=bool))
+                for k in TRACE_KEYS:
+                    if info.get(k) is not None:
+                        trace[k].append(np.asarray(info[k], dtype=np.float32))
+            if video_path is not None:
+                from studies.video import compose_frame
+
+                info = action.info or {}
+                frames.append(compose_frame(
+                    obs.left, obs.right, dict(zip(world.task.stage_names, map(bool, flags))), step=t,
+                    points={"left": info.get("points_left"), "right": info.get("points_right")},
+                    predicted={"left": info.get("pred_points_left"), "right": info.get("pred_points_right")},
+                    title=f"{spec.task} {spec.label} {policy_name or policy_ref}"))
+
+        ep = run_task_episode(world, policy, spec.horizon, on_step=on_step)
+    if video_path is not None and frames:
+        from studies.video import write_mp4
+
+        write_mp4(frames, video_path)
+    if trace_path is not None:
+        _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
+    return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
+                          time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
+                          trace=str(trace_path) if trace_path is not None else None)
+
+
+def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, stages: dict[str, bool], success: bool,
+                   log, tcp_distance_m: float, duration_s: float, video: str | None = None,
+                   trace: str | None = None) -> dict:
+    """The episode record (docs/scenarios.md) from one episode's outcome and its robot_hal.loop.EpisodeLog;
+    the in-process runner and the networked one (studies.remote_eval) both write it."""
+    lat = log.latency * 1e3
+    return {
+        "task": spec.task,
+        "condition": spec.scenario,
+        "label": spec.label,
+        "policy": policy_name or policy_ref,
+        "policy_ref": policy_ref,
+        "episode": spec.episode,
+        "seed": spec.seed,
+        "start_distance": spec.start_distance,
+        "lateral_offset": spec.lateral_offset,
+        "start_kind": spec.start_kind,
+        "placement": spec.placement,
+        "placement_kind": spec.placement_kind,
+        "horizon": spec.horizon,
+        "stages": dict(stages),
+        "success": bool(success),
+        "movement_distance_m": round(log.base_distance, 5),
+        "arm_distance_rad": round(log.arm_distance, 5),
+        "tcp_distance_m": round(tcp_distance_m, 5),
+        "latency_ms": {"mean": float(lat.mean()), "std": float(lat.std(ddof=1)) if len(lat) > 1 else 0.0,
+                       "n": int(len(lat)), "p50": float(np.median(lat)), "max": float(lat.max())},
+        "latency_ms_mean": float(lat.mean()),
+        "refused": log.n_refused,
+        "clipped": log.n_clipped,
+        "duration_s": round(duration_s, 3),
+        "video": video,
+        "trace": trace,
+    }
+
+
+def _write_trace(path: str | Path, arrays: dict[str, np.ndarray], spec: EpisodeSpec) -> None:
+    """Atomic .npz write (a killed sweep never leaves a half file that a resume would trust)."""
+    from dataio.atomic import atomic_file
+
+    with atomic_file(path) as f:
+        np.savez_compressed(f, lateral_offset=np.float64(spec.lateral_offset),
+                            start_distance=np.float64(spec.start_distance), **arrays)

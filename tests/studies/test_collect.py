@@ -1,0 +1,57 @@
+"""Collection: kept episodes validate, a killed collection resumes to the same dataset as an uninterrupted one."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from studies.collect import collect, check_dataset
+from dataio.dataset import list_episodes, load_episode
+
+TASK = "place_coffee"
+
+
+def _collect_cmd(out, episodes):
+    code = f"from studies.collect import collect; collect({TASK!r}, {episodes}, {str(out)!r}, workers=1, seed=5, quiet=True)"
+    return [sys.executable, "-c", code]
+
+
+@pytest.mark.slow
+def test_killed_collection_resumes_to_the_same_dataset(tmp_path):
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    summary = collect(TASK, 2, ref, workers=1, seed=5, quiet=True)
+    assert summary["kept"] == 2, summary
+    assert check_dataset(ref) == []
+
+    proc = subprocess.Popen(_collect_cmd(cut, 2), start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list(cut.glob("episode_*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole job, pool workers included, as a kill -9 of the run would
+    proc.wait()
+    # whatever the kill interrupted, every episode file present is complete and valid
+    assert check_dataset(cut) == []
+
+    summary = collect(TASK, 2, cut, workers=1, seed=5, quiet=True)
+    assert summary["kept"] == 2
+    a, b = list_episodes(ref), list_episodes(cut)
+    assert [p.name for p in a] == [p.name for p in b]
+    for pa, pb in zip(a, b):
+        ea, eb = load_episode(pa), load_episode(pb)
+        np.testing.assert_array_equal(ea.motor, eb.motor)
+        np.testing.assert_array_equal(ea.left, eb.left)
+        assert ea.meta["seed"] == eb.meta["seed"]
+
+
+def test_collect_rejects_a_folder_of_another_collection(tmp_path):
+    (tmp_path / "collect.json").write_text('{"task": "take_kettle", "seed": 0, "start_distance": 0.5, "horizon": 150}')
+    with pytest.raises(ValueError, match="holds a collection made with"):
+        collect(TASK, 1, tmp_path, seed=0, quiet=True)
+
+
+def test_collect_rejects_unknown_task(tmp_path):
+    with pytest.raises(ValueError, match="allowed"):
+        collect("make_tea", 1, tmp_path, quiet=True)

@@ -1,0 +1,38 @@
+"""Closed-loop rollouts: one short episode of the shipped MSARNN in the twin, its record and trace."""
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from studies.rollout import run_scenario_episode
+from studies.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+CKPT = ROOT / "checkpoints" / "take_kettle" / "msa"
+
+
+def _spec(task="take_kettle", horizon=6):
+    return dataclasses.replace(load_scenario(ROOT / "scenarios" / task / "nominal.toml").episode(0), horizon=horizon)
+
+
+def test_an_msarnn_episode_records_its_steps_and_writes_a_trace(tmp_path):
+    trace = tmp_path / "t" / "ep.npz"
+    rec = run_scenario_episode(_spec(), str(CKPT), "msa", trace_path=trace)
+    assert rec["policy"] == "msa" and rec["horizon"] == 6 and rec["latency_ms"]["n"] == 6
+    assert rec["trace"] == str(trace) and not list(trace.parent.glob("*.tmp"))
+    with np.load(trace) as z:
+        assert z["points_left"].shape == z["points_right"].shape == (6, 6, 2)
+        assert z["h_motor"].shape == (6, 64) and np.isfinite(z["h_motor"]).all()
+        assert z["motor"].shape == z["target"].shape == (6, 13) and z["stages"].shape == (6, 2)
+        assert float(z["lateral_offset"]) == pytest.approx(rec["lateral_offset"])
+        assert np.abs(z["h_motor"][1:] - z["h_motor"][:-1]).max() > 0  # the state evolves
+
+
+def test_the_expert_trace_has_no_model_state_and_a_checkpoint_of_another_task_is_refused(tmp_path):
+    rec = run_scenario_episode(_spec(horizon=3), "expert", "expert", trace_path=tmp_path / "e.npz")
+    with np.load(tmp_path / "e.npz") as z:
+        assert "h_motor" not in z.files and z["motor"].shape == (3, 13)
+    assert rec["video"] is None
+    with pytest.raises(ValueError, match="trained on task 'take_kettle'"):
+        run_scenario_episode(_spec("place_coffee", horizon=2), str(CKPT), "msa")
