@@ -45,7 +45,9 @@ STEP_PREFIX = "step_"
 #: checkpoint.json's top-level fields: required ones, then optional ones (a description, not read back)
 REQUIRED_META = ("format", "step", "variant", "image_size", "num_points", "model", "normalization")
 OPTIONAL_META = ("package_version", "torch_version", "hidden", "recipe", "train_config", "metrics", "data", "task",
-                 "point_convention")
+                 "point_convention", "control_rate_hz")
+#: the rate assumed for a checkpoint written before control_rate_hz was recorded (every dataset then was 10 Hz)
+LEGACY_CONTROL_RATE_HZ = 10.0
 
 
 class CheckpointError(ValueError):
@@ -113,6 +115,8 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
             "metrics": metrics or {},
             "data": data or {},
             "task": (data or {}).get("task"),   # what the policy was trained to do (rollouts check it)
+            # the rate of its training data: the online policy refuses a robot running at another one
+            "control_rate_hz": (data or {}).get("control_rate_hz"),
             "point_convention": "(row, col) in [0, 1]: row = h/(H-1) from the top, col = w/(W-1) from the left",
         }
         with open(tmp / META_FILE, "w") as f:
@@ -173,6 +177,22 @@ def resolve_checkpoint_dir(path: str | Path) -> Path:
     if not path.exists():
         raise CheckpointError(f"{path}: no such checkpoint or run folder")
     raise CheckpointError(f"{path}: neither a checkpoint folder (no {META_FILE}) nor a run folder with checkpoints/step_*")
+
+
+def checkpoint_task(meta: dict) -> str | None:
+    """The task a checkpoint was trained on (its description's `task`, else `data.task`), or None."""
+    return meta.get("task") or (meta.get("data") or {}).get("task")
+
+
+def checkpoint_control_rate(meta: dict, path: Path | str = "checkpoint") -> tuple[float, str | None]:
+    """(control rate [Hz] of the training data, note). A checkpoint from before the rate was recorded
+    gets LEGACY_CONTROL_RATE_HZ and a note saying so (None when the rate is recorded)."""
+    rate = meta.get("control_rate_hz")
+    if rate is not None:
+        return float(rate), None
+    return LEGACY_CONTROL_RATE_HZ, (f"{path}: checkpoint.json records no control_rate_hz (written before the rate "
+                                    f"was recorded); assuming {LEGACY_CONTROL_RATE_HZ:g} Hz, the rate of every "
+                                    f"dataset of that time")
 
 
 @dataclass
@@ -240,6 +260,9 @@ def validate_meta(meta, f: Path) -> tuple[ModelConfig, MotorNormalizer]:
     for key in ("task", "recipe", "package_version", "torch_version", "point_convention"):
         if meta.get(key) is not None and not (isinstance(meta[key], str) and meta[key]):
             raise bad(key, f"expected a non-empty string or null, got {meta[key]!r}")
+    rate = meta.get("control_rate_hz")
+    if rate is not None and not (is_finite_number(rate) and not isinstance(rate, bool) and rate > 0):
+        raise bad("control_rate_hz", f"expected a number > 0 (Hz) or null, got {rate!r}")
     for key in ("hidden", "metrics", "data"):
         if key in meta and not isinstance(meta[key], dict):
             raise bad(key, f"expected an object, got {meta[key]!r}")

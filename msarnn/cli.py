@@ -277,6 +277,7 @@ def _print_rows(rows, out) -> None:
 
 
 def _cmd_eval(args) -> int:
+    from studies.policies import policy_name
     from studies.scenario import PolicyRef, Sweep, load_scenario
     from studies.sweep import run_sweep
 
@@ -285,7 +286,7 @@ def _cmd_eval(args) -> int:
     scn = load_scenario(args.scenario)
     if args.episodes is not None:
         scn = scn.with_episodes(args.episodes)
-    name = "expert" if args.policy == "expert" else Path(args.policy).stem
+    name = policy_name(args.policy)
     out = Path(args.out or f"runs/eval/{scn.task}-{scn.name}-{name}")
     sweep = Sweep(path=scn.path, name=f"eval {scn.task}/{scn.name}", description="", scenarios=(scn,),
                   policies=(PolicyRef(name=name, path=args.policy),))
@@ -298,6 +299,7 @@ def _cmd_eval(args) -> int:
 
 
 def _cmd_eval_robot(args) -> int:
+    from studies.policies import policy_name
     from studies.remote_eval import run_remote_eval
     from studies.scenario import load_scenario
 
@@ -306,7 +308,7 @@ def _cmd_eval_robot(args) -> int:
             print(f"msarnn eval: error: --{flag} is not available with --robot", file=sys.stderr)
             return 2
     scn = load_scenario(args.scenario)
-    name = "expert" if args.policy == "expert" else Path(args.policy).stem
+    name = policy_name(args.policy)
     out = Path(args.out or f"runs/eval-robot/{scn.task}-{scn.name}-{name}")
     rows = run_remote_eval(args.robot, args.policy, args.scenario, out, episodes=args.episodes, resume=args.resume)
     _print_rows(rows, out)
@@ -412,7 +414,7 @@ def _cmd_export(args) -> int:
         import onnx  # noqa: F401
     except ImportError as e:
         raise InputError(f"msarnn export needs onnx and onnxruntime ({e.name} missing): pip install -e '.[deploy]'") from None
-    from studies.rollout import resolve_checkpoint
+    from studies.policies import resolve_checkpoint
 
     out = Path(args.onnx)
     if out.suffix != ".onnx":

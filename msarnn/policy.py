@@ -32,14 +32,16 @@ for oneDNN's kernel selection.
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from msarnn.checkpoint import load_checkpoint
+from msarnn.checkpoint import checkpoint_control_rate, checkpoint_task, load_checkpoint
 from msarnn.data import BASE, MotorNormalizer, from_start_frame, resize_images, to_model_images, to_start_frame
 from msarnn.model import MSARNN
+from robot_hal.interface import MOTOR_DOF, Observation
 from robot_hal.loop import PolicyAction
 
 
@@ -56,6 +58,8 @@ class MSARNNPolicy:
         self.checkpoint_path = checkpoint_path
         self.config = model.config
         self.task: str | None = None   # the task of the training data, from the checkpoint (None: unknown)
+        # the control rate of the training data [Hz]; robot_hal.loop.run_episode refuses a robot at another rate
+        self.control_rate_hz: float | None = None
         self._state = None
         self._origin = None
         self._t = 0
@@ -74,7 +78,10 @@ class MSARNNPolicy:
             bf16 = bool(((ckpt.meta.get("train_config") or {}).get("run") or {}).get("bf16", False))
         policy = cls(ckpt.build_model(device), ckpt.normalizer, device=device, bf16=bf16, checkpoint_path=ckpt.path,
                      fold=fold)
-        policy.task = ckpt.meta.get("task") or (ckpt.meta.get("data") or {}).get("task")
+        policy.task = checkpoint_task(ckpt.meta)
+        policy.control_rate_hz, note = checkpoint_control_rate(ckpt.meta, ckpt.path)
+        if note is not None:
+            warnings.warn(note, stacklevel=2)
         if warmup:
             policy.warmup()
         return policy
@@ -88,16 +95,18 @@ class MSARNNPolicy:
         self._origin = None   # (3,) world base pose at the episode's first step (base_frame "start")
         self._t = 0
 
-    def warmup(self, height: int = 128, width: int = 256) -> None:
-        """One step on a blank camera-size image pair, then reset (absorbs first-call overheads)."""
-        from robot_hal.interface import Observation
+    def warmup(self, height: int | None = None, width: int | None = None) -> None:
+        """One step on a blank camera-size image pair (the URDF's camera size unless given), then reset
+        (absorbs first-call overheads)."""
+        if height is None or width is None:
+            from robot_hal.urdf_spec import load_robot_spec
 
+            spec = load_robot_spec()
+            height, width = spec.camera_height, spec.camera_width
         img = np.zeros((height, width, 3), np.uint8)
-        z9, z4 = np.zeros(9), np.zeros(4)
         d = self.config.motor_dim
-        motor = self.normalizer.mean.astype(np.float64)
-        obs = Observation(left=img, right=img, arm_position=motor[:9] if d == 13 else z9, arm_velocity=z9,
-                          base=motor[9:] if d == 13 else z4, base_velocity=z4, timestamp=0.0)
+        motor = self.normalizer.mean.astype(np.float64) if d == MOTOR_DOF else np.zeros(MOTOR_DOF)
+        obs = Observation.from_motor(img, img, motor)
         self.step(obs)
         self.reset()
 

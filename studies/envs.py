@@ -21,7 +21,7 @@ once the final stage holds (the runner, like the paper, judges the stages after 
 
 Spaces (D = 13, the motor layout of robot_hal.interface):
     observation  Dict(left: Box(0, 255, (H, W, 3), uint8), right: the same,
-                      motor: Box((13,), float64))    H×W = 128×256, the camera size
+                      motor: Box((13,), float64))    H×W = the camera size in the URDF (RobotSpec)
     action       Box((13,), float64): the next motor target, bounded by the URDF joint ranges
                  (the observed motor's bounds are 5 % wider: measured joints overshoot slightly)
 The base part of motor (x, y, yaw at indices 9..11) is in the odometry frame — relative to the
@@ -51,12 +51,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from robot_hal.interface import MOTOR_DOF
+from robot_hal.interface import BASE_POSE as BASE, MOTOR_DOF
+from robot_hal.odometry import from_start_frame, to_start_frame
+from robot_hal.urdf_spec import load_robot_spec
 from studies.scenario import Scenario, ScenarioError, load_scenario
 from sim.tasks import TASK_NAMES
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-BASE = slice(9, 12)  # base x, y, yaw in the motor vector
 BASE_FRAMES = ("start", "world")
 MAX_EPISODE_INDEX = 2**31 - 1
 OBS_MARGIN = 0.05  # observed motor bounds: each joint's range widened by 5 % of its width
@@ -91,9 +92,7 @@ def resolve_scenario(task: str, scenario: str | Path | Scenario | None) -> Scena
 def _motor_bounds(margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """URDF joint ranges, each widened by `margin` × its width; the base x, y, yaw widened to cover
     any pose relative to any other."""
-    from robot_hal.urdf_spec import DEFAULT_URDF, load_robot_spec
-
-    spec = load_robot_spec(DEFAULT_URDF)
+    spec = load_robot_spec()
     low = np.array([j.lower for j in spec.joints], dtype=np.float64)
     high = np.array([j.upper for j in spec.joints], dtype=np.float64)
     span = high[BASE] - low[BASE]
@@ -126,7 +125,8 @@ class TaskEnv(gym.Env):
         self.base_frame = base_frame
         self.render_images = bool(render_images)
         self.terminate_on_success = bool(terminate_on_success)
-        h, w = 128, 256  # the camera size (robot_hal.pybullet_robot's default image_size)
+        spec = load_robot_spec()
+        h, w = spec.camera_height, spec.camera_width  # the camera size, from the URDF
         image = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
         # measured joints overshoot their URDF range slightly (PyBullet's limits are soft: fingers
         # squeezing a handle read -0.3 mm); targets are clipped into the range by the safety layer
@@ -145,15 +145,11 @@ class TaskEnv(gym.Env):
     def _to_obs_frame(self, motor: np.ndarray) -> np.ndarray:
         if self.base_frame == "world":
             return np.array(motor, dtype=np.float64)
-        from msarnn.data import to_start_frame
-
         return to_start_frame(motor, self._origin)
 
     def _to_world(self, target: np.ndarray) -> np.ndarray:
         if self.base_frame == "world":
             return target
-        from msarnn.data import from_start_frame
-
         return from_start_frame(target, self._origin)
 
     def _obs(self) -> dict[str, np.ndarray]:

@@ -106,11 +106,9 @@ def free_run(policy, left: np.ndarray, right: np.ndarray, q0: np.ndarray) -> tup
     Returns the generated targets (T, 13) and the attention points (T, N, 2) of each eye."""
     policy.reset()
     motor = np.asarray(q0, dtype=np.float64).copy()
-    z9, z4 = np.zeros(9), np.zeros(4)
     targets, pl, pr = [], [], []
     for t in range(len(left)):
-        obs = Observation(left=left[t], right=right[t], arm_position=motor[:9], arm_velocity=z9, base=motor[9:],
-                          base_velocity=z4, timestamp=0.1 * t)
+        obs = Observation.from_motor(left[t], right[t], motor, timestamp=0.1 * t)
         action = policy.step(obs)
         targets.append(np.asarray(action.target, dtype=np.float64))
         pl.append(np.asarray(action.info.get("points_left", np.full((0, 2), np.nan))))
@@ -125,7 +123,15 @@ def _pearson(a: np.ndarray, b: np.ndarray) -> float:
     return float((a * b).sum() / den) if den > 1e-12 else 0.0
 
 
-PIXELS = np.array([127.0, 255.0])  # (row, col) scale of the 128×256 camera image
+def _pixel_scale() -> np.ndarray:
+    """(row, col) scale of the camera image: points in [0, 1] → pixels (H - 1, W - 1), from the URDF."""
+    from robot_hal.urdf_spec import load_robot_spec
+
+    spec = load_robot_spec()
+    return np.array([spec.camera_height - 1.0, spec.camera_width - 1.0])
+
+
+PIXELS = _pixel_scale()
 
 
 def tracking(points: list[np.ndarray], keypoints: np.ndarray) -> list[dict]:
@@ -229,11 +235,10 @@ def closed_loop(policy_ref: str, task: str, episodes: int, workers: int, scenari
 def look_check(policy_ref: str, pairs: int = 4, closed_loop_episodes: int = 10, workers: int = 2, seed: int = 0,
                scenario: str | Path | None = None, log=print) -> dict:
     """All three measurements for one checkpoint (see the module docstring)."""
-    from studies.rollout import resolve_checkpoint
-    from msarnn.policy import MSARNNPolicy
+    from studies.policies import load_policy, resolve_checkpoint
 
     path = resolve_checkpoint(policy_ref)
-    policy = MSARNNPolicy.from_checkpoint(path, threads=1)
+    policy = load_policy(str(path))
     if policy.task is None:
         raise InputError(f"{path}: the checkpoint does not record its task; `look` needs it")
     if closed_loop_episodes > 0:  # the closed-loop scenario, checked before the swap episodes run

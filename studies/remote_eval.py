@@ -28,7 +28,8 @@ import numpy as np
 from robot_hal.loop import PolicyAction, run_episode
 from robot_hal.real_driver import HardwareFault, RealRobotDriver
 from studies.report import EPISODES_FILE, load_episodes, write_report
-from studies.rollout import episode_record, resolve_checkpoint
+from studies.policies import EXPERT, load_policy, policy_name as default_name
+from studies.rollout import episode_record
 from studies.scenario import ScenarioError, load_scenario
 
 
@@ -64,15 +65,13 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
     log_path = out / EPISODES_FILE
     if log_path.exists() and log_path.stat().st_size > 0 and not resume:
         raise FileExistsError(f"{out} already holds {EPISODES_FILE}; pass --resume to continue it or use another --out")
-    name = policy_name or ("expert" if policy_ref == "expert" else Path(policy_ref).stem)
+    name = policy_name or default_name(policy_ref)
     done = {r["episode"] for r in load_episodes(out) if r["policy"] == name} if log_path.exists() else set()
     driver = RealRobotDriver.from_config(robot_config)
-    if policy_ref == "expert":
+    if policy_ref == EXPERT:
         policy = PrivilegedExpert(driver)
     else:
-        from studies.rollout import _load_msarnn
-
-        policy = _load_msarnn(str(resolve_checkpoint(policy_ref)))
+        policy = load_policy(policy_ref)
         if getattr(policy, "task", None) not in (None, scn.task):
             raise ValueError(f"checkpoint {policy_ref} was trained on task {policy.task!r}; scenario {scn.path} is {scn.task!r}")
     (out / "remote.json").write_text(json.dumps({"robot_config": str(Path(robot_config).resolve()),

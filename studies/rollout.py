@@ -7,77 +7,18 @@
 
 The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
 `sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
-A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path
-(an `msarnn.policy.MSARNNPolicy`, one CPU thread). Checkpoints are loaded once per process.
+A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path of
+any registered policy kind (`studies.policies`; one CPU thread, loaded once per process).
 """
 from __future__ import annotations
 
-import functools
 import time
 from pathlib import Path
 
 import numpy as np
 
+from studies.policies import make_policy, needs_images
 from studies.scenario import EpisodeSpec
-
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-
-
-def resolve_checkpoint(ref: str, base: Path | None = None) -> Path:
-    """A checkpoint path as written in a sweep or on the command line → an existing path.
-    Relative paths are tried against the working directory, `base` (the sweep file's folder) and the
-    project root, in that order."""
-    p = Path(ref)
-    candidates = [p] if p.is_absolute() else [Path.cwd() / p, *([base / p] if base else []), PROJECT_ROOT / p]
-    candidates = list(dict.fromkeys(c.resolve() for c in candidates))  # each folder once (cwd may be the root)
-    for c in candidates:
-        if c.exists():
-            return c
-    raise FileNotFoundError(f"checkpoint {ref!r} not found (tried {', '.join(str(c) for c in candidates)})")
-
-
-@functools.lru_cache(maxsize=8)
-def _load_msarnn(path: str):
-    from msarnn.policy import MSARNNPolicy
-
-    return MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)
-
-
-def make_policy(ref: str, world, base: Path | None = None):
-    """"expert" → the task's scripted expert for this world; otherwise a checkpoint path → MSARNN."""
-    if ref == "expert":
-        return world.task.make_expert()
-    policy = _load_msarnn(str(resolve_checkpoint(ref, base)))
-    task = getattr(policy, "task", None)
-    if task not in (None, world.task.name):  # studies.sweep checks this before any episode (check_policy)
-        raise ValueError(f"checkpoint {ref} was trained on task {task!r}; this scenario's task is {world.task.name!r}")
-    return policy
-
-
-def checkpoint_task(meta: dict) -> str | None:
-    """The task a checkpoint was trained on (its description's `task`, else `data.task`), or None."""
-    return meta.get("task") or (meta.get("data") or {}).get("task")
-
-
-def check_policy(ref: str, task: str, base: Path | None = None, where: str = "", _cache: dict | None = None) -> None:
-    """Everything an episode of `task` needs from policy `ref`, checked before any episode runs:
-    the checkpoint exists, its description and weights load and fit the model, and it was trained on
-    `task`. Raises FileNotFoundError or msarnn.checkpoint.CheckpointError naming the checkpoint."""
-    if ref == "expert":
-        return
-    from msarnn.checkpoint import CheckpointError, load_checkpoint
-
-    path = resolve_checkpoint(ref, base)
-    cache = {} if _cache is None else _cache
-    if path not in cache:
-        ckpt = load_checkpoint(path)
-        ckpt.build_model()  # the weights fit the architecture the description names
-        cache[path] = checkpoint_task(ckpt.meta)
-    trained = cache[path]
-    if trained is not None and trained != task:
-        raise CheckpointError(f"{path}: checkpoint was trained on task {trained!r}, but {where or 'the scenario'} "
-                              f"is task {task!r}; give this policy a {task} checkpoint")
-
 
 TRACE_KEYS = ("points_left", "points_right", "h_motor")
 
@@ -99,7 +40,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     last_tcp: list = [None]
 
     # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
-    render = policy_ref != "expert" or video_path is not None
+    render = needs_images(policy_ref) or video_path is not None
     with scenario_world(spec, render=render) as world:
         policy = make_policy(policy_ref, world, base)
 

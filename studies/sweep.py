@@ -62,8 +62,8 @@ def _run_job(spec_dict: dict, policy_ref: str, policy_name: str, base: str, vide
 
 
 def check_policies(sweep) -> None:
-    """Load and check every policy checkpoint of the sweep for every scenario it runs (studies.rollout.check_policy)."""
-    from studies.rollout import check_policy
+    """Load and check every policy checkpoint of the sweep for every scenario it runs (studies.policies.check_policy)."""
+    from studies.policies import check_policy
 
     base, cache = Path(sweep.path).resolve().parent, {}
     for scenario, policy in sweep.runs():

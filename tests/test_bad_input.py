@@ -474,7 +474,7 @@ def test_debug_shows_the_traceback(tmp_path, capsys):
 
 def test_not_found_lists_each_folder_once(tmp_path, monkeypatch):
     """The candidates of a relative checkpoint path are listed once each even when cwd is the root."""
-    from studies.rollout import PROJECT_ROOT, resolve_checkpoint
+    from studies.policies import PROJECT_ROOT, resolve_checkpoint
 
     monkeypatch.chdir(PROJECT_ROOT)
     with pytest.raises(FileNotFoundError) as e:

@@ -1,0 +1,96 @@
+"""The import floors of the README's architecture picture, checked two ways:
+
+- each module imported alone in a fresh interpreter must not load what its floor forbids
+  (sys.modules afterwards), which catches what a module pulls in through others;
+- no import statement in a package's files, at the top or inside a function, names a forbidden
+  package (the lazy imports a fresh import would not run).
+
+Floors, bottom up: robot_hal (the robot contract), dataio (the file layer; it may read the motor names
+from robot_hal); sim (the twin) and
+msarnn (the policy); studies (scenarios, runner, reports); the CLI (msarnn/cli.py), scripts and
+benchmarks, which wire everything.
+"""
+from __future__ import annotations
+
+import ast
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: package → top-level packages none of its files may import (the CLI is the one wiring place)
+FORBIDDEN = {
+    "robot_hal": {"torch", "sim", "msarnn", "studies", "dataio"},
+    "dataio": {"torch", "pybullet", "sim", "msarnn", "studies"},
+    "sim": {"msarnn", "studies"},
+    "msarnn": {"sim", "pybullet", "studies"},
+    "studies": {"msarnn"},
+}
+#: files allowed to wire the floors together, with the reason
+WIRING = {"msarnn/cli.py": "the command line wires every floor",
+          "msarnn/argtypes.py": "the command line's option types"}
+
+
+def _modules(package: str) -> list[str]:
+    out = []
+    for f in sorted((ROOT / package).rglob("*.py")):
+        rel = f.relative_to(ROOT).as_posix()
+        if rel in WIRING:
+            continue
+        out.append(rel[:-3].replace("/", ".").removesuffix(".__init__"))
+    return out
+
+
+def _imported_packages(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_no_file_of_a_floor_names_a_package_above_or_beside_it(package):
+    bad = []
+    for f in sorted((ROOT / package).rglob("*.py")):
+        rel = f.relative_to(ROOT).as_posix()
+        hit = _imported_packages(f) & FORBIDDEN[package]
+        if hit and rel not in WIRING:
+            bad.append(f"{rel} imports {sorted(hit)}")
+    assert not bad, "\n".join(bad)
+
+
+def _loaded_after_import(modules: list[str]) -> dict[str, list[str]]:
+    """For each module: the top-level packages in sys.modules after importing it alone in a fresh interpreter."""
+    code = ("import importlib, json, sys\n"
+            "before = set(sys.modules)\n"
+            f"mod = {json.dumps(modules)}[int(sys.argv[1])]\n"
+            "importlib.import_module(mod)\n"
+            "print(json.dumps(sorted({m.split('.')[0] for m in set(sys.modules) - before})))\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    procs = {m: subprocess.Popen([sys.executable, "-c", code, str(i)], cwd=ROOT, env=env, text=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for i, m in enumerate(modules)}
+    out = {}
+    for m, p in procs.items():
+        stdout, stderr = p.communicate(timeout=300)
+        assert p.returncode == 0, f"import {m} failed:\n{stderr}"
+        out[m] = json.loads(stdout.strip().splitlines()[-1])
+    return out
+
+
+@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_each_module_imported_alone_loads_nothing_its_floor_forbids(package):
+    modules = _modules(package)
+    loaded = {}
+    for i in range(0, len(modules), 8):  # a few interpreters at a time: the machine may be small
+        loaded.update(_loaded_after_import(modules[i:i + 8]))
+    bad = {m: sorted(set(pkgs) & FORBIDDEN[package]) for m, pkgs in loaded.items() if set(pkgs) & FORBIDDEN[package]}
+    assert not bad, f"modules of {package} that load forbidden packages: {bad}"
