@@ -38,6 +38,7 @@ from msarnn.data import MotorNormalizer, SequenceSampler, load_episodes, split_i
 from msarnn.loss import alpha_at, msarnn_loss  # noqa: E402
 from msarnn.train import build_model  # noqa: E402
 from dataio.dataset import Episode, episode_path, write_episode  # noqa: E402
+from robot_hal.interface import ARM, BASE_POSE, BASE_X, BASE_Y, FINGERS, LIFT, MOTOR_DOF  # noqa: E402
 
 T_EP = 150
 H_IMG, W_IMG = 128, 256
@@ -66,14 +67,14 @@ class ReachTask:
 
     # --- kinematics ----------------------------------------------------------------------------
     def motor_from(self, g, opening, base_x, base_y):
-        m = np.zeros(13)
-        m[:7] = J_HOME + self.M @ (g - G_HOME)
-        m[7] = m[8] = opening / 2
-        m[9], m[10], m[11], m[12] = base_x, base_y, 0.0, 0.3
+        m = np.zeros(MOTOR_DOF)
+        m[ARM] = J_HOME + self.M @ (g - G_HOME)
+        m[FINGERS] = opening / 2
+        m[BASE_POSE], m[LIFT] = (base_x, base_y, 0.0), 0.3
         return m
 
     def gripper_from(self, motor):
-        return G_HOME + self.M_pinv @ (motor[:7] - J_HOME), motor[7] + motor[8]
+        return G_HOME + self.M_pinv @ (motor[ARM] - J_HOME), float(motor[FINGERS].sum())
 
     # --- scene ---------------------------------------------------------------------------------
     def sample_scene(self, rng: np.random.Generator, lateral0: float):
@@ -83,7 +84,7 @@ class ReachTask:
 
     def render(self, motor, obj_cam, dis_cam, eye: int):
         """One 128×256 RGB uint8 image. eye 0: left camera (x = −b/2), 1: right (x = +b/2)."""
-        base_x = motor[9]
+        base_x = motor[BASE_X]
         rows = np.arange(H_IMG)[:, None]
         cols = np.arange(W_IMG)[None, :]
         edge = CY + FOCAL * CAM_HEIGHT / max(1.6 - base_x, 0.2)
@@ -104,7 +105,7 @@ class ReachTask:
         return img
 
     def cam(self, world_xz, y, motor):
-        return np.array([world_xz[0] - motor[10], y, world_xz[1] - motor[9]])
+        return np.array([world_xz[0] - motor[BASE_Y], y, world_xz[1] - motor[BASE_X]])
 
     # --- the expert ------------------------------------------------------------------------------
     def expert_motors(self, scene) -> np.ndarray:
@@ -165,9 +166,8 @@ class ReachTask:
             g, _ = self.gripper_from(m)
             obj_cam = g if grasped else self.cam(scene["obj"], OBJ_Y, m)
             dis_cam = self.cam(scene["distractor"], OBJ_Y, m)
-            obs = Observation(left=self.render(m, obj_cam, dis_cam, 0), right=self.render(m, obj_cam, dis_cam, 1),
-                              arm_position=m[:9].copy(), arm_velocity=np.zeros(9), base=m[9:].copy(),
-                              base_velocity=np.zeros(4), timestamp=0.1 * t)
+            obs = Observation.from_motor(self.render(m, obj_cam, dis_cam, 0), self.render(m, obj_cam, dis_cam, 1), m,
+                                         timestamp=0.1 * t)
             target = policy.step(obs).target
             m = m + np.clip(target - m, -max_step, max_step)
             g, opening = self.gripper_from(m)

@@ -317,6 +317,11 @@ def lerobot_task(root: str | Path) -> str | None:
     return str(table.column("task")[0]) if "task" in table.column_names and table.num_rows else None
 
 
+def lerobot_fps(root: str | Path) -> float:
+    """The dataset's frame rate, meta/info.json `fps` (the control rate of the episodes it holds)."""
+    return float(_load_info(Path(root))["fps"])
+
+
 def read_lerobot(root: str | Path) -> Iterator[tuple[str, Episode]]:
     """(name, Episode) for every episode of a LeRobot v3.0 dataset, in episode_index order.
 

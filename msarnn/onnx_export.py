@@ -73,6 +73,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path, opset: int = 17) -> dic
                           output_names=["pred_motor", "points_left", "points_right", *(f"next_{n}" for n in STATE_NAMES)])
     meta = {"format": 1, "checkpoint": str(policy.checkpoint_path), "task": policy.task, "variant": cfg.variant,
             "image_size": [h, w], "num_points": cfg.num_points, "motor_dim": cfg.motor_dim,
+            "control_rate_hz": policy.control_rate_hz,
             "state_sizes": [int(s.shape[1]) for s in state], "normalization": policy.normalizer.to_dict()}
     proto = onnx.load(str(tmp))
     entry = proto.metadata_props.add()
@@ -101,6 +102,7 @@ class OnnxPolicy:
         self.std = np.asarray(norm["std"], dtype=np.float64)
         self.base_frame = norm.get("base_frame", "world")
         self.task = self.meta.get("task")
+        self.control_rate_hz = self.meta.get("control_rate_hz")  # None in exports made before it was recorded
         self._inputs = {i.name for i in self.session.get_inputs()}   # mono's graph has no use for `right`
         self.reset()
 

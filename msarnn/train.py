@@ -77,6 +77,17 @@ def dataset_task(data_dir: str | Path) -> str | None:
     files = list_episodes(data_dir)
     return read_meta(files[0]).get("task") if files else None
 
+
+def dataset_control_rate(data_dir: str | Path) -> float | None:
+    """The control rate [Hz] the episodes in `data_dir` were recorded at (meta control_rate_hz, LeRobot fps)."""
+    from dataio.dataset import list_episodes, read_meta
+    from dataio.lerobot_format import is_lerobot_dataset, lerobot_fps
+
+    if is_lerobot_dataset(data_dir):
+        return lerobot_fps(data_dir)
+    files = list_episodes(data_dir)
+    return float(read_meta(files[0])["control_rate_hz"]) if files else None
+
 def lr_at(step: int, cfg: TrainConfig) -> float:
     """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr."""
     o = cfg.optim
@@ -235,7 +246,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         f"N={cfg.model.num_points}; recipe {cfg.recipe}; {cfg.optim.steps} steps of batch {cfg.optim.batch_size} "
         f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
 
-    data_info = {"dir": str(data_dir), "task": dataset_task(data_dir),
+    data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx]}
     losses = LossLog(run_dir, start)

@@ -38,11 +38,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-ARM_DOF = 9
-BASE_DOF = 4
-MOTOR_DOF = ARM_DOF + BASE_DOF
-ARM_SLICE = slice(0, ARM_DOF)
-BASE_SLICE = slice(ARM_DOF, MOTOR_DOF)
+# The motor vector's parts, named once here; every other file uses these names, never literal indices.
+ARM = slice(0, 7)              # arm joints j1..j7 [rad]
+FINGERS = slice(7, 9)          # finger openings (left, right) [m]
+BASE_POSE = slice(9, 12)       # base x [m], y [m], yaw [rad], in the odometry frame
+BASE_X, BASE_Y, BASE_YAW = 9, 10, 11
+LIFT = 12                      # torso lift height [m] (one DoF: an index)
+ARM_AND_FINGERS = slice(0, 9)  # what Observation.arm_position / arm_velocity hold
+BASE_AND_LIFT = slice(9, 13)   # what Observation.base / base_velocity hold
+MOTOR_DOF = 13
+# The control rate every backend runs at unless its config says otherwise (the paper's 10 Hz). What a
+# robot actually runs at is `1 / robot.control_period`: datasets and checkpoints record that, and the
+# loop refuses a policy trained at another rate (robot_hal.loop.check_control_rate).
+CONTROL_RATE_HZ = 10.0
 
 
 @dataclass(frozen=True)
@@ -60,12 +68,13 @@ class JointLimits:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """The 13 actuated DoF in motor-vector order, plus camera facts. Built from the URDF."""
+    """The 13 actuated DoF in motor-vector order, plus camera facts (each eye's image size in pixels,
+    the stereo baseline in m). Built from the URDF (robot_hal.urdf_spec.load_robot_spec)."""
 
     joints: tuple[JointLimits, ...]
-    camera_width: int = 256
-    camera_height: int = 128
-    stereo_baseline: float = 0.12
+    camera_width: int
+    camera_height: int
+    stereo_baseline: float
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -96,10 +105,11 @@ class RobotSpec:
 class Observation:
     """What the robot saw and felt at `timestamp`.
 
-    left, right:      (H, W, 3) uint8 RGB images, H=128, W=256 by default; rows top to bottom.
-    arm_position:     (9,) float64 — arm joints [rad] and finger openings [m], motor order 0..8.
+    left, right:      (H, W, 3) uint8 RGB images, H×W = the robot's camera size (RobotSpec, from the URDF);
+                      rows top to bottom.
+    arm_position:     (9,) float64 — arm joints [rad] and finger openings [m], motor order ARM_AND_FINGERS.
     arm_velocity:     (9,) float64 — their rates [rad/s, m/s].
-    base:             (4,) float64 — base x [m], y [m], yaw [rad], torso lift [m], motor order 9..12.
+    base:             (4,) float64 — base x [m], y [m], yaw [rad], torso lift [m], motor order BASE_AND_LIFT.
     base_velocity:    (4,) float64 — their rates.
     timestamp:        seconds since reset (simulated time in the twin, monotonic clock on hardware).
     Arrays are owned by the observation (never views into backend buffers).
@@ -117,6 +127,17 @@ class Observation:
     def motor(self) -> np.ndarray:
         """(13,) float64: the motor vector R_t = [arm_position, base]."""
         return np.concatenate([self.arm_position, self.base])
+
+    @classmethod
+    def from_motor(cls, left: np.ndarray, right: np.ndarray, motor: np.ndarray, velocity: np.ndarray | None = None,
+                   timestamp: float = 0.0) -> "Observation":
+        """An observation from (13,) motor positions (and velocities; zero when None), split as the
+        fields above; the arrays are copies."""
+        motor = np.asarray(motor, dtype=np.float64)
+        vel = np.zeros(MOTOR_DOF) if velocity is None else np.asarray(velocity, dtype=np.float64)
+        return cls(left=left, right=right, arm_position=motor[ARM_AND_FINGERS].copy(),
+                   arm_velocity=vel[ARM_AND_FINGERS].copy(), base=motor[BASE_AND_LIFT].copy(),
+                   base_velocity=vel[BASE_AND_LIFT].copy(), timestamp=float(timestamp))
 
 
 @dataclass

@@ -25,7 +25,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from robot_hal.interface import MOTOR_DOF, CommandResult, Observation, RobotInterface
+from robot_hal.interface import ARM, BASE_X, BASE_Y, MOTOR_DOF, CommandResult, Observation, RobotInterface
 
 
 @dataclass
@@ -38,9 +38,25 @@ class PolicyAction:
 
 
 class Policy(Protocol):
+    """reset() at each episode's start; step(obs) once per period. A policy that was trained at one
+    control rate says so with an attribute `control_rate_hz` (float); run_episode then refuses a robot
+    running at another rate (check_control_rate)."""
+
     def reset(self) -> None: ...
 
     def step(self, obs: Observation) -> PolicyAction: ...
+
+
+def check_control_rate(robot: RobotInterface, policy) -> None:
+    """ValueError when the policy records a control rate other than the robot's (1 / control_period)."""
+    want = getattr(policy, "control_rate_hz", None)
+    if want is None:
+        return
+    have = 1.0 / float(robot.control_period)
+    if abs(have - float(want)) > 1e-6 * max(have, float(want)):
+        raise ValueError(f"the policy was trained at {float(want):g} Hz but the robot runs at {have:g} Hz "
+                         f"(control_period {robot.control_period:g} s): its motion per step would be wrong; "
+                         f"run the robot at {float(want):g} Hz or train at {have:g} Hz")
 
 
 @dataclass
@@ -126,7 +142,7 @@ class EpisodeLog:
         m = self._trajectory()
         if len(m) < 2:
             return 0.0
-        return float(np.linalg.norm(np.diff(m[:, 9:11], axis=0), axis=1).sum())
+        return float(np.linalg.norm(np.diff(m[:, BASE_X:BASE_Y + 1], axis=0), axis=1).sum())
 
     @property
     def arm_distance(self) -> float:
@@ -134,7 +150,7 @@ class EpisodeLog:
         m = self._trajectory()
         if len(m) < 2:
             return 0.0
-        return float(np.abs(np.diff(m[:, 0:7], axis=0)).sum())
+        return float(np.abs(np.diff(m[:, ARM], axis=0)).sum())
 
 
 def _stack(rows: list[np.ndarray]) -> np.ndarray:
@@ -158,6 +174,7 @@ def run_episode(
     """Run `steps` control periods of `policy` on `robot`; see the module docstring for the order."""
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
+    check_control_rate(robot, policy)
     period = float(robot.control_period)
     obs = robot.reset(home)
     policy.reset()

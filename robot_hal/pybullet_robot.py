@@ -19,7 +19,7 @@ The base is driven through the virtual joints base_x, base_y, base_yaw of the fi
 Cameras: both eyes render from the URDF optical frames `cam_left_optical` / `cam_right_optical`
 (z forward, x right, y down), pinhole, horizontal field of view CAMERA_HFOV_DEG (ZED-like), clip
 planes CAMERA_NEAR..CAMERA_FAR m. Images are (H, W, 3) uint8 RGB, rows top to bottom, H×W =
-`image_size` (128×256 by default). With `render=False` nothing is rendered and both images are
+`image_size` (default: the camera size in the URDF, `spec.camera_height` × `spec.camera_width`). With `render=False` nothing is rendered and both images are
 zeros of that shape (fast physics-only rollouts). Lighting and pixel noise come from
 `RenderSettings`; every lighting argument is passed on every getCameraImage call (TinyRenderer
 keeps them between calls otherwise). The EGL renderer ignores light colour, the ambient/diffuse/
@@ -42,7 +42,7 @@ from typing import Any, Callable
 import numpy as np
 
 from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
-from robot_hal.interface import ARM_DOF, MOTOR_DOF, CommandResult, Observation, RobotInterface
+from robot_hal.interface import CONTROL_RATE_HZ, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
 from robot_hal.servo import RuckigServo, Setpoint
 from robot_hal.urdf_spec import DEFAULT_URDF, HOME_POSE, MOTOR_NAMES, load_robot_spec
@@ -129,20 +129,20 @@ class PyBulletRobot(RobotInterface):
         urdf_path: str | Path = DEFAULT_URDF,
         client: bullet_client.BulletClient | None = None,
         gui: bool = False,
-        control_rate_hz: float = 10.0,
+        control_rate_hz: float = CONTROL_RATE_HZ,
         servo_rate_hz: float = 240.0,
         render: bool = True,
-        image_size: tuple[int, int] = (128, 256),
+        image_size: tuple[int, int] | None = None,
         render_settings: RenderSettings | None = None,
     ) -> None:
         if not (math.isfinite(control_rate_hz) and control_rate_hz > 0):
             raise ValueError(f"control_rate_hz must be > 0, got {control_rate_hz!r}")
-        h, w = (int(x) for x in image_size)
+        self.spec = load_robot_spec(urdf_path)
+        h, w = (int(x) for x in (image_size or (self.spec.camera_height, self.spec.camera_width)))
         if h < 1 or w < 1:
             raise ValueError(f"image_size must be (H, W) with H, W >= 1, got {image_size!r}")
         self.image_size = (h, w)
         self.render = bool(render)
-        self.spec = load_robot_spec(urdf_path)
         self.control_period = 1.0 / float(control_rate_hz)
         self.servo = RuckigServo(self.spec, servo_rate_hz, self.control_period)
         self.servo_period = 1.0 / float(servo_rate_hz)
@@ -221,12 +221,7 @@ class PyBulletRobot(RobotInterface):
         pos = np.array([s[0] for s in states], dtype=np.float64)
         vel = np.array([s[1] for s in states], dtype=np.float64)
         left, right = self.render_stereo()
-        return Observation(
-            left=left, right=right,
-            arm_position=pos[:ARM_DOF].copy(), arm_velocity=vel[:ARM_DOF].copy(),
-            base=pos[ARM_DOF:].copy(), base_velocity=vel[ARM_DOF:].copy(),
-            timestamp=self.sim_time,
-        )
+        return Observation.from_motor(left, right, pos, vel, timestamp=self.sim_time)
 
     def command(self, target: np.ndarray | None) -> CommandResult:
         self._check_open()

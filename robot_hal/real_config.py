@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from robot_hal.interface import CONTROL_RATE_HZ
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
@@ -49,7 +51,7 @@ class RealRobotConfig:
 
     urdf: Path | None = None  # None: robot_hal.urdf_spec.DEFAULT_URDF
     calibration: Path | None = None  # None: not configured (the driver refuses to move)
-    control_rate_hz: float = 10.0
+    control_rate_hz: float = CONTROL_RATE_HZ
     servo_rate_hz: float = 240.0
     stream_timeout_s: float = 0.05  # a servo tick later than this -> fault + Transport.stop()
     reset_timeout_s: float = 30.0  # reset() must reach home within this
@@ -63,7 +65,7 @@ _NUM = (int, float)
 _CONFIG_KEYS: dict[str, tuple[Any, Any]] = {
     "urdf": (str, None),
     "calibration": (str, None),
-    "control_rate_hz": (_NUM, 10.0),
+    "control_rate_hz": (_NUM, CONTROL_RATE_HZ),
     "servo_rate_hz": (_NUM, 240.0),
     "stream_timeout_s": (_NUM, 0.05),
     "reset_timeout_s": (_NUM, 30.0),

@@ -46,8 +46,6 @@ import numpy as np
 
 from robot_hal.calibration import Calibration, CameraCalibration, load_calibration
 from robot_hal.interface import (
-    ARM_SLICE,
-    BASE_SLICE,
     CommandResult,
     Observation,
     RobotInterface,
@@ -221,15 +219,7 @@ class RealRobotDriver(RobotInterface):
             if not isinstance(img, np.ndarray) or img.shape != (h, w, 3) or img.dtype != np.uint8:
                 got = (getattr(img, "shape", None), getattr(img, "dtype", type(img).__name__))
                 raise HardwareFault(f"transport returned a {eye} image {got}, expected ({h}, {w}, 3) uint8")
-        return Observation(
-            left=np.array(left),
-            right=np.array(right),
-            arm_position=pos[ARM_SLICE].copy(),
-            arm_velocity=vel[ARM_SLICE].copy(),
-            base=pos[BASE_SLICE].copy(),
-            base_velocity=vel[BASE_SLICE].copy(),
-            timestamp=time.monotonic() - self._t0,
-        )
+        return Observation.from_motor(np.array(left), np.array(right), pos, vel, timestamp=time.monotonic() - self._t0)
 
     def command(self, target: np.ndarray | None) -> CommandResult:
         """Safety-check `target` and hand it to the stream thread; returns without waiting for motion."""

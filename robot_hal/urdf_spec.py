@@ -15,7 +15,12 @@ namespaced child element, next to its standard `<limit>`:
         <limit lower="-1.2" upper="3.0" velocity="1.39" effort="39"/>
         <msarnn:motion_limits max_acceleration="5.0" max_jerk="50.0"/>
 
-PyBullet and yourdfpy ignore the element silently; pytorch-kinematics' parser prints "Unknown tag"
+The camera's image size (each eye, pixels) is stated once, in the URDF, by one namespaced element in
+a link (the camera body); every image size in the project comes from it through `RobotSpec`:
+
+    <msarnn:camera width="256" height="128"/>
+
+PyBullet and yourdfpy ignore these elements silently; pytorch-kinematics' parser prints "Unknown tag"
 for it, so `sim.kinematics` strips namespaced elements before handing the text over.
 
 This loader is strict where yourdfpy is forgiving (it recovers from malformed XML and misses
@@ -39,6 +44,7 @@ from robot_hal.interface import MOTOR_DOF, JointLimits, RobotSpec
 DEFAULT_URDF = Path(__file__).resolve().parents[1] / "urdf" / "mobile_manipulator.urdf"
 MSARNN_NS = "urn:stereo-msarnn:urdf:1"
 MOTION_LIMITS_TAG = f"{{{MSARNN_NS}}}motion_limits"
+CAMERA_TAG = f"{{{MSARNN_NS}}}camera"
 
 #: The 13 actuated joints in motor-vector order (robot_hal.interface) and the URDF type each must have.
 MOTOR_JOINTS: tuple[tuple[str, str], ...] = (
@@ -214,6 +220,21 @@ def _stereo_baseline(ck: _Checker, robot: ET.Element, joints: dict[str, ET.Eleme
     return float(np.linalg.norm(found[0][1] - found[1][1]))
 
 
+def _camera_size(ck: _Checker, robot: ET.Element) -> tuple[int, int]:
+    """(width, height) [px] from the one <msarnn:camera width=... height=...> of the robot."""
+    found = robot.findall(f"link/{CAMERA_TAG}")
+    if len(found) != 1:
+        raise ck.fail(robot, f'needs exactly one <msarnn:camera width="..." height="..."/> in a link (each eye\'s image '
+                             f'size in pixels; xmlns:msarnn="{MSARNN_NS}"), found {len(found)}')
+    size = []
+    for attr in ("width", "height"):
+        value = ck.float_attr(found[0], "<msarnn:camera>", attr, positive=True)
+        if value != int(value):
+            raise ck.fail(found[0], f"<msarnn:camera> attribute {attr}={found[0].get(attr)!r} must be a whole number of pixels")
+        size.append(int(value))
+    return size[0], size[1]
+
+
 def load_robot_spec(path: str | Path = DEFAULT_URDF) -> RobotSpec:
     """Parse and check `path`; return the 13 DoF in motor order with their limits. Raises UrdfError."""
     path = Path(path)
@@ -237,7 +258,9 @@ def load_robot_spec(path: str | Path = DEFAULT_URDF) -> RobotSpec:
     for link in (TCP_LINK, *CAMERA_LINKS):
         if link not in link_names:
             raise ck.fail(robot, f'required link "{link}" is missing')
-    spec = RobotSpec(joints=tuple(limits), stereo_baseline=_stereo_baseline(ck, robot, joints))
+    width, height = _camera_size(ck, robot)
+    spec = RobotSpec(joints=tuple(limits), camera_width=width, camera_height=height,
+                     stereo_baseline=_stereo_baseline(ck, robot, joints))
     assert len(spec.joints) == MOTOR_DOF
     home_ok = (HOME_POSE >= spec.lower) & (HOME_POSE <= spec.upper)
     if not home_ok.all():

@@ -9,7 +9,7 @@ any learned policy's target.
     class MyExpert(PhaseExpert):
         def phases(self):                       # called at every reset(); closures read the world later
             return [
-                JointMove("drive", lambda ctx, q: with_base(q, (0.0, q[10], 0.0)), speed=0.5),
+                JointMove("drive", lambda ctx, q: with_base(q, (0.0, q[BASE_Y], 0.0)), speed=0.5),
                 CartesianMove("descend", lambda ctx, q: translated(ctx.tcp_pose(q), dz=-0.05), speed=0.1),
                 GripperMove("close", 0.002),
                 WaitUntil("grip", lambda ctx: assist.attached is not None, max_steps=5),
@@ -50,13 +50,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from robot_hal.interface import MOTOR_DOF, Observation
+from robot_hal.interface import ARM, BASE_AND_LIFT, BASE_Y, FINGERS, MOTOR_DOF, Observation
 from robot_hal.loop import PolicyAction
 from sim.kinematics import ArmKinematics, IKConfig
 
-FINGERS = slice(7, 9)
-BASE = slice(9, 13)
-ARM = slice(0, 7)
 FINGER_OPEN = 0.04  # m, per finger
 #: Fraction of max_velocity a planned joint-space move peaks at (leaves room for the servo's lag).
 DEFAULT_SPEED = 0.5
@@ -165,7 +162,7 @@ def with_base(q: np.ndarray, base: Sequence[float]) -> np.ndarray:
     """A copy of motor vector `q` with base (x, y, yaw) or (x, y, yaw, lift) replaced."""
     out = np.array(q, dtype=np.float64)
     b = np.asarray(base, dtype=np.float64)
-    out[9:9 + len(b)] = b
+    out[BASE_AND_LIFT.start:BASE_AND_LIFT.start + len(b)] = b
     return out
 
 
@@ -412,7 +409,7 @@ class CartesianMove(PlannedPhase):
     def _ik_path(self, ctx, q, start, goal, axis_angle, n) -> tuple[np.ndarray, int]:
         out = np.empty((n, MOTOR_DOF))
         cur = np.array(q, dtype=np.float64)
-        f0 = float(q[7])
+        f0 = float(q[FINGERS.start])
         failures = 0
         for k, s in enumerate(min_jerk_fractions(n)):
             t = np.eye(4)

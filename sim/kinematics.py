@@ -30,10 +30,11 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
+from robot_hal.interface import ARM, BASE_AND_LIFT
 from robot_hal.urdf_spec import DEFAULT_URDF, MOTOR_NAMES, load_robot_spec
 
-ARM_JOINTS = MOTOR_NAMES[:7]
-BASE_JOINTS = ("base_x", "base_y", "base_yaw", "torso_lift")  # motor indices 9..12
+ARM_JOINTS = MOTOR_NAMES[ARM]
+BASE_JOINTS = ("base_x", "base_y", "base_yaw", "torso_lift")  # motor order BASE_AND_LIFT
 
 
 def plain_urdf_text(path: str | Path) -> str:
@@ -101,8 +102,8 @@ class ArmKinematics:
         base_names = tuple(self._base_chain.get_joint_parameter_names())
         if base_names != BASE_JOINTS:
             raise ValueError(f"chain odom -> {base_link} has joints {base_names}, expected {BASE_JOINTS}")
-        self.lower = spec.lower[:7].copy()
-        self.upper = spec.upper[:7].copy()
+        self.lower = spec.lower[ARM].copy()
+        self.upper = spec.upper[ARM].copy()
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q7: np.ndarray) -> np.ndarray:
@@ -121,7 +122,7 @@ class ArmKinematics:
         if m.shape != (len(MOTOR_NAMES),):
             raise ValueError(f"motor must be ({len(MOTOR_NAMES)},), got {m.shape}")
         with torch.no_grad():
-            t = self._base_chain.forward_kinematics(torch.as_tensor(m[9:13].reshape(1, 4))).get_matrix()
+            t = self._base_chain.forward_kinematics(torch.as_tensor(m[BASE_AND_LIFT].reshape(1, 4))).get_matrix()
         return t[0].numpy().copy()
 
     def world_to_chain(self, target_world: np.ndarray, motor: np.ndarray) -> np.ndarray:

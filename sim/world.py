@@ -20,14 +20,13 @@ from typing import Any
 import numpy as np
 
 from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
-from robot_hal.interface import Observation
+from robot_hal.interface import CONTROL_RATE_HZ, Observation
 from robot_hal.pybullet_robot import PyBulletRobot
 from sim.tasks import TASK_REGISTRY, TableFrame, TaskConfig
 
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 OBJECT_DIR = URDF_DIR / "objects"
 SERVO_RATE_HZ = 240.0
-CONTROL_RATE_HZ = 10.0
 
 
 @dataclass(frozen=True)

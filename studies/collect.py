@@ -117,6 +117,7 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
         expert = _KeypointRecorder(world.task.make_expert(), world)
         ep = run_task_episode(world, expert, horizon, on_step=record)
         settings = world.task.settings()
+        rate_hz = 1.0 / world.robot.control_period  # the rate the robot ran at, as the dataset records it
     if ep.success:
         meta = {
             "schema_version": SCHEMA_VERSION,
@@ -126,7 +127,7 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
             "collection_seed": seed,
             "attempt": attempt,
             "stage_names": list(ep.stage_names),
-            "control_rate_hz": 10.0,
+            "control_rate_hz": rate_hz,
             "task_settings": settings,
             "success": True,
             "condition": "nominal",

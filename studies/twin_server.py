@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_hal.interface import CommandResult, Observation, RobotInterface
+from robot_hal.interface import CONTROL_RATE_HZ, CommandResult, Observation, RobotInterface
 from robot_hal.urdf_spec import load_robot_spec
 from studies.scenario import Scenario
-from sim.world import CONTROL_RATE_HZ
+
 
 
 class TwinEpisodes(RobotInterface):

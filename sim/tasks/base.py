@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from robot_hal.interface import BASE_POSE
+
 if TYPE_CHECKING:  # pragma: no cover
     from robot_hal.loop import Policy
     from sim.world import World
@@ -115,9 +117,7 @@ class Task(abc.ABC):
         from robot_hal.urdf_spec import HOME_POSE
 
         q = np.array(HOME_POSE, dtype=np.float64)
-        q[9] = -self.config.start_distance
-        q[10] = self.config.lateral_offset
-        q[11] = 0.0
+        q[BASE_POSE] = (-self.config.start_distance, self.config.lateral_offset, 0.0)
         return q
 
     def target_xy(self) -> tuple[float, float] | None:

@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 import pybullet
 
+from robot_hal.interface import BASE_X, BASE_Y, BASE_YAW
 from sim.experts import (
     WAYPOINT_IK, CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert,
     PlannedPhase, heading, min_jerk_fractions, pose, rotation_z, steps_for, with_base, with_fingers,
@@ -160,13 +161,13 @@ class ArcPull(PlannedPhase):
 
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
         a0, grasp = self.task.door_angle(), self.grasp()
-        shift = rotation_z(float(q[11]))[:2, :2] @ np.asarray(self.base_shift)
+        shift = rotation_z(float(q[BASE_YAW]))[:2, :2] @ np.asarray(self.base_shift)
         n = steps_for(np.array([self.angle - a0]), np.array([self.speed * ctx.dt]), 2)
         for _ in range(4):
             path, cur, failures = np.empty((n, len(q))), np.array(q, dtype=np.float64), 0
             for k, s in enumerate(min_jerk_fractions(n)):
                 p, r = self.task.handle_frame(a0 + s * (self.angle - a0))
-                cur[9:11] = q[9:11] + s * shift
+                cur[BASE_X:BASE_Y + 1] = q[BASE_X:BASE_Y + 1] + s * shift
                 cur, ok = ctx.ik(pose(p, r) @ grasp, cur, WAYPOINT_IK)
                 failures += 0 if ok else 1
                 path[k] = cur

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
+from robot_hal.interface import BASE_Y
 from sim.experts import (
     FINGER_OPEN, CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert, WaitUntil, body_pose,
     grasp_rotation, heading, pose, rotation_z, translated, with_base, with_fingers,
@@ -165,7 +166,7 @@ class PlaceCoffeeExpert(PhaseExpert):
         assist = t.assist
 
         def drive(ctx, q):  # base to the working pose, arm above the handle at the same time
-            goal = with_fingers(with_base(q, (WORK_X, q[10], 0.0)), FINGER_OPEN)
+            goal = with_fingers(with_base(q, (WORK_X, q[BASE_Y], 0.0)), FINGER_OPEN)
             return ctx.ik_pregrasp(self.grasp_candidates(), goal, dz=0.12)
 
         return [

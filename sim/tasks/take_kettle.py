@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
+from robot_hal.interface import BASE_Y
 from sim.experts import (
     FINGER_OPEN, CartesianMove, ExpertContext, GripperMove, JointMove, PhaseExpert, WaitUntil, body_pose,
     grasp_rotation, heading, pose, translated, with_base, with_fingers,
@@ -135,7 +136,7 @@ class TakeKettleExpert(PhaseExpert):
         close_to = max(0.0, GRIP_HALF_THICKNESS * t.scale - SQUEEZE)
 
         def drive(ctx, q):  # base to the working pose, arm above the grip bar at the same time
-            goal = with_fingers(with_base(q, (WORK_X, q[10], 0.0)), FINGER_OPEN)
+            goal = with_fingers(with_base(q, (WORK_X, q[BASE_Y], 0.0)), FINGER_OPEN)
             return ctx.ik_pregrasp(self.grasp_candidates(), goal, dz=0.12)
 
         return [

@@ -14,8 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from robot_hal.interface import (
-    ARM_SLICE,
-    BASE_SLICE,
     CommandResult,
     JointLimits,
     Observation,
@@ -48,7 +46,8 @@ TEST_HOME = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8, 0.02, 0.02, 0.0, 0.0,
 
 def make_test_spec() -> RobotSpec:
     """A 13-DoF spec by hand (stands in for robot_hal.urdf_spec.load_robot_spec in HAL tests)."""
-    return RobotSpec(joints=tuple(JointLimits(*row) for row in _JOINTS))
+    return RobotSpec(joints=tuple(JointLimits(*row) for row in _JOINTS), camera_width=256, camera_height=128,
+                     stereo_baseline=0.12)
 
 
 class FakeRobot(RobotInterface):
@@ -106,15 +105,7 @@ class FakeRobot(RobotInterface):
     def observe(self) -> Observation:
         self._require()
         left, right = self._render()
-        return Observation(
-            left=left,
-            right=right,
-            arm_position=self._pos[ARM_SLICE].copy(),
-            arm_velocity=self._vel[ARM_SLICE].copy(),
-            base=self._pos[BASE_SLICE].copy(),
-            base_velocity=self._vel[BASE_SLICE].copy(),
-            timestamp=self._period_index * self.control_period,
-        )
+        return Observation.from_motor(left, right, self._pos, self._vel, timestamp=self._period_index * self.control_period)
 
     def close(self) -> None:
         self._closed = True

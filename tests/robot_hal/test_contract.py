@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from fake_robot import FakeRobot  # noqa: E402
 
-from robot_hal.interface import ARM_DOF, BASE_DOF, MOTOR_DOF, Observation, RobotInterface  # noqa: E402
+from robot_hal.interface import ARM_AND_FINGERS, BASE_AND_LIFT, MOTOR_DOF, Observation, RobotInterface  # noqa: E402
 from robot_hal.safety import limits_from_spec  # noqa: E402
 
 
@@ -91,7 +91,8 @@ def test_observation_shapes_dtypes_units(make_robot):
             assert eye.shape == (spec.camera_height, spec.camera_width, 3) == (128, 256, 3)
             assert eye.dtype == np.uint8
         assert obs.left.std() > 0 and obs.right.std() > 0, "blank images"
-        for key, n in (("arm_position", ARM_DOF), ("arm_velocity", ARM_DOF), ("base", BASE_DOF), ("base_velocity", BASE_DOF)):
+        for key, part in (("arm_position", ARM_AND_FINGERS), ("arm_velocity", ARM_AND_FINGERS), ("base", BASE_AND_LIFT), ("base_velocity", BASE_AND_LIFT)):
+            n = len(range(MOTOR_DOF)[part])
             a = getattr(o, key)
             assert a.shape == (n,) and a.dtype == np.float64 and np.all(np.isfinite(a)), key
         assert o.motor.shape == (MOTOR_DOF,)

@@ -137,3 +137,14 @@ def test_realtime_paces_to_the_control_period_and_records_overruns():
     assert slow.n_overruns == 4 and all(r.overrun_s >= 0.009 for r in slow.steps)
     fast = run_episode(robot, TowardGoal(GOAL), 10)  # not realtime: no pacing, no overruns
     assert fast.n_overruns == 0
+
+
+def test_a_policy_trained_at_another_control_rate_is_refused_before_the_robot_moves():
+    robot = FakeRobot()  # 10 Hz
+    policy = TowardGoal(TEST_HOME.copy())
+    policy.control_rate_hz = 15.0
+    with pytest.raises(ValueError, match="trained at 15 Hz but the robot runs at 10 Hz"):
+        run_episode(robot, policy, 3)
+    assert policy.resets == 0
+    policy.control_rate_hz = 10.0
+    assert len(run_episode(robot, policy, 2).steps) == 2

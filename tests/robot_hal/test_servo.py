@@ -46,7 +46,7 @@ def test_invalid_limits_name_the_dof():
     joints = list(SPEC.joints)
     joints[4] = dataclasses.replace(joints[4], max_jerk=0.0)
     with pytest.raises(ValueError, match=r"max_jerk of DoF 4 \(arm_j5\)"):
-        RuckigServo(RobotSpec(joints=tuple(joints)), RATE, PERIOD)
+        RuckigServo(dataclasses.replace(SPEC, joints=tuple(joints)), RATE, PERIOD)
 
 
 def test_step_before_reset_and_bad_targets_raise():

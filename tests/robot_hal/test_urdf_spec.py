@@ -32,6 +32,7 @@ def test_shipped_urdf_gives_13_dof_in_motor_order_with_positive_limits():
     assert all(j.max_effort > 0 for j in spec.joints)
     np.testing.assert_allclose(spec.upper[7:9], 0.04)  # each finger opens 4 cm
     assert spec.stereo_baseline == pytest.approx(0.12)  # measured from the optical frames, not typed twice
+    assert (spec.camera_height, spec.camera_width) == (128, 256)  # <msarnn:camera>, stated once in the URDF
     assert np.all((HOME_POSE >= spec.lower) & (HOME_POSE <= spec.upper))
     assert not HOME_POSE.flags.writeable
 
@@ -135,6 +136,9 @@ BROKEN = {
         _insert_after_robot('  <joint name="glue" type="fixed"><parent link="odom"/><child link="r_tcp"/></joint>'),
         ['link "r_tcp" already has parent joint'],
     ),
+    "missing_camera": (_swap('<msarnn:camera width="256" height="128"/>', ''), ["needs exactly one <msarnn:camera", "found 0"]),
+    "fractional_camera": (_swap('<msarnn:camera width="256"', '<msarnn:camera width="25.6"'),
+                          ["<msarnn:camera> attribute width='25.6' must be a whole number of pixels"]),
     "inverted_range": (_swap('lower="0" upper="0.3"', 'lower="0.3" upper="0"'),
                        ['<joint name="torso_lift"> <limit> needs lower < upper']),
 }
