@@ -72,7 +72,7 @@ def _cmd_collect(args) -> int:
 
 
 def _cmd_dagger(args) -> int:
-    from sim.dagger import dagger
+    from studies.dagger import dagger
 
     summary = dagger(args.task, args.policy, args.demos, args.episodes, args.out, seed=args.seed,
                      takeover=(args.takeover[0], args.takeover[1]), start_distance=args.start_distance)

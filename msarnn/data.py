@@ -118,7 +118,7 @@ class EpisodeData:
     """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32;
     keypoints[e]: (T_e, 2, K, 2) float32 image positions of the task's keypoints (twin-only; NaN where unknown),
     or None when the dataset has none. label_from[e]: the first step whose R_t is a target (episode
-    metadata `label_from`, written by sim.dagger: before it the learner acted, so those steps are
+    metadata `label_from`, written by studies.dagger: before it the learner acted, so those steps are
     inputs only); 0 for demonstrations."""
 
     images: list[torch.Tensor]

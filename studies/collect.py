@@ -101,7 +101,7 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
     """Run one expert attempt (rendering on); write its episode file when it succeeds.
 
     `layout` (lateral start, lateral object offset) [m] replaces `attempt_layout`; `make_policy(world)`
-    replaces the task's expert (sim.dagger: the learner, then the expert); `extra_meta` is merged
+    replaces the task's expert (studies.dagger: the learner, then the expert); `extra_meta` is merged
     into the episode's metadata."""
     from sim.episode import run_task_episode
     from sim.world import World, WorldConfig

@@ -204,7 +204,7 @@ def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
 
 def _with_label_from(folder, first: dict[int, object]):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     for i in range(3):
         ep = synthetic_episode(40 + i)
@@ -215,7 +215,7 @@ def _with_label_from(folder, first: dict[int, object]):
 
 
 def test_steps_before_label_from_are_inputs_but_never_targets(tmp_path):
-    """sim.dagger's episodes: R_t before `label_from` follow the learner's actions, not the expert's."""
+    """studies.dagger's episodes: R_t before `label_from` follow the learner's actions, not the expert's."""
     data = load_episodes(_with_label_from(tmp_path, {1: 5}), 8, 16)
     assert [data.first_target(e) for e in range(3)] == [0, 5, 0]
     norm = MotorNormalizer.fit(data.motor)

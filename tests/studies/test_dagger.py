@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from sim.collect import collect
-from sim.dagger import DAGGER_OFFSET, TakeoverPolicy, dagger, dagger_layout
-from sim.dataset import episode_path, list_episodes, load_episode
-from sim.errors import InputError
+from studies.collect import collect
+from studies.dagger import DAGGER_OFFSET, TakeoverPolicy, dagger, dagger_layout
+from dataio.dataset import episode_path, list_episodes, load_episode
+from dataio.errors import InputError
 
 
 def test_layouts_are_seeded_and_inside_the_random_start_ranges():

@@ -21,7 +21,7 @@ or copies across file systems, under their own names) plus the kept DAgger episo
 `episode_{100000 + a:06d}.npz`. Disturbances never enter it: the nominal condition only, as in
 collection. Resumable like `msarnn collect`: attempts are logged to `dagger_attempts.jsonl` (flushed),
 and a restart with the same arguments skips what is recorded. World seeds: `episode_seed(seed, a)`
-(sim.collect) with the dagger seed (default 1, so the worlds differ from the demonstrations' seed 0).
+(studies.collect) with the dagger seed (default 1, so the worlds differ from the demonstrations' seed 0).
 """
 from __future__ import annotations
 
@@ -34,10 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.collect import HORIZON, SETTINGS_FILE, run_attempt
-from sim.dataset import DatasetError, episode_path, list_episodes, load_episode, read_meta
-from sim.errors import InputError
-from sim.progress import progress
+from studies.collect import HORIZON, SETTINGS_FILE, run_attempt
+from dataio.dataset import DatasetError, episode_path, list_episodes, load_episode, read_meta
+from dataio.errors import InputError
+from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
 
 DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
@@ -81,7 +81,7 @@ class TakeoverPolicy:
 
 def _learner_factory(policy_ref: str, takeover_step: int):
     def make(world):
-        from sim.rollout import make_policy
+        from studies.policies import make_policy
 
         return TakeoverPolicy(make_policy(policy_ref, world), world.task.make_expert(), takeover_step)
     return make
