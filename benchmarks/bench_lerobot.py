@@ -28,6 +28,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from dataio.dataset import list_episodes, load_episode
     from dataio.lerobot_format import export_lerobot, read_lerobot
+    from robot_hal.urdf_spec import MOTOR_NAMES
 
     files = list_episodes(args.data)[: args.episodes]
     with tempfile.TemporaryDirectory() as d:
@@ -40,7 +41,7 @@ def main(argv=None) -> int:
               f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
         for codec in ("h264", "av1"):
             out = Path(d) / codec
-            export_lerobot(src, out, codec=codec)
+            export_lerobot(src, out, MOTOR_NAMES, codec=codec)
             size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
             errs, same = [], True
             for (name, ep), f in zip(read_lerobot(out), files):

@@ -5,4 +5,5 @@
     lerobot_format.py  the same episodes as a LeRobot v3.0 dataset
     progress.py        progress bars (tqdm) for every long job
     errors.py          InputError and the readers' shared checks (docs/bad-input.md)
+    typed_toml.py      the one typed-TOML loader: type hints drive parsing, errors name the file and key
 """

@@ -1,6 +1,6 @@
 """Demonstrations as a LeRobot v3.0 dataset: export from, and read back into, this project's episodes.
 
-    summary = export_lerobot("data/take_kettle", "exports/take_kettle")    # `msarnn export-dataset`
+    summary = export_lerobot("data/take_kettle", "exports/take_kettle", MOTOR_NAMES)   # `msarnn export-dataset`
     is_lerobot_dataset("exports/take_kettle")                              # True: meta/info.json is there
     for name, ep in read_lerobot("exports/take_kettle"): ...               # dataio.dataset.Episode objects
 
@@ -39,7 +39,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -154,13 +154,14 @@ def _tasks_table(tasks: list[str]):
     return table.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})
 
 
-def export_lerobot(data_dir: str | Path, out: str | Path, codec: str = "h264", crf: int | None = None,
-                   quiet: bool = False) -> dict:
-    """Write the episodes of `data_dir` (episode_*.npz) as a LeRobot v3.0 dataset at `out` (must not exist)."""
+def export_lerobot(data_dir: str | Path, out: str | Path, motor_names: Sequence[str], codec: str = "h264",
+                   crf: int | None = None, quiet: bool = False) -> dict:
+    """Write the episodes of `data_dir` (episode_*.npz) as a LeRobot v3.0 dataset at `out` (must not exist).
+    `motor_names`: the state/action feature names in motor order (robot_hal.urdf_spec.MOTOR_NAMES)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from robot_hal.urdf_spec import MOTOR_NAMES
+    motor_names = tuple(motor_names)
     from dataio.progress import progress
 
     if codec not in CODECS:
@@ -217,7 +218,7 @@ def export_lerobot(data_dir: str | Path, out: str | Path, codec: str = "h264", c
             bar.update(1)
         bar.close()
 
-        d, k = len(MOTOR_NAMES), len(stage_names)
+        d, k = len(motor_names), len(stage_names)
         data = pa.table({
             STATE: pa.array([r.tolist() for r in rows[STATE]], pa.list_(pa.float32(), d)),
             ACTION: pa.array([r.tolist() for r in rows[ACTION]], pa.list_(pa.float32(), d)),
@@ -243,8 +244,8 @@ def export_lerobot(data_dir: str | Path, out: str | Path, codec: str = "h264", c
                       "video.channels": 3, "has_audio": False}
         scalar = {"shape": [1], "names": None}
         features = {
-            STATE: {"dtype": "float32", "shape": [d], "names": list(MOTOR_NAMES)},
-            ACTION: {"dtype": "float32", "shape": [d], "names": list(MOTOR_NAMES)},
+            STATE: {"dtype": "float32", "shape": [d], "names": list(motor_names)},
+            ACTION: {"dtype": "float32", "shape": [d], "names": list(motor_names)},
             STAGES: {"dtype": "bool", "shape": [k], "names": stage_names},
             **{key: {"dtype": "video", "shape": [int(h), int(w), 3], "names": ["height", "width", "channels"],
                      "info": dict(video_info)} for key in CAMERAS.values()},

@@ -114,8 +114,9 @@ def _cmd_check_data(args) -> int:
 
 def _cmd_export_dataset(args) -> int:
     from dataio.lerobot_format import export_lerobot
+    from robot_hal.urdf_spec import MOTOR_NAMES
 
-    summary = export_lerobot(args.data, args.out, codec=args.codec, crf=args.crf)
+    summary = export_lerobot(args.data, args.out, MOTOR_NAMES, codec=args.codec, crf=args.crf)
     print(json.dumps(summary, indent=2))
     return 0
 

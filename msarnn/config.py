@@ -20,12 +20,11 @@ Recipes (see docs/model.md for the measurements behind the `cpu` one):
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import typing
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+from dataio import typed_toml
 from dataio.atomic import atomic_write_text
 
 VARIANTS = ("msa", "sa", "mono")
@@ -173,52 +172,9 @@ def recipe(name: str) -> TrainConfig:
 # ----------------------------------------------------------------------------------------------
 # dict <-> dataclass with validation
 
-def _section_types(cls) -> dict[str, object]:
-    return typing.get_type_hints(cls)
-
-
-def _coerce(value, typ, where: str):
-    """Check/convert one TOML value to the field type; raise ConfigError naming `where`."""
-    origin = typing.get_origin(typ)
-    if typ is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true/false, got {value!r}")
-        return value
-    if typ is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        if not -2**63 <= value < 2**63:
-            raise ConfigError(f"{where}: {value} is out of range; allowed: a 64-bit integer")
-        return value
-    if typ is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        if not -1e300 < value < 1e300:  # NaN, inf and integers too large for a float
-            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
-        return float(value)
-    if typ is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected a list of integers, got {value!r}")
-        item = typing.get_args(typ)[0]
-        return tuple(_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value))
-    raise ConfigError(f"{where}: unsupported field type {typ}")  # pragma: no cover
-
-
 def _update_section(section, values: dict, where: str):
-    if not isinstance(values, dict):
-        raise ConfigError(f"{where}: expected a table of keys, got {values!r}")
-    types = _section_types(type(section))
-    allowed = [f.name for f in fields(section)]
-    changes = {}
-    for key, value in values.items():
-        if key not in types:
-            raise ConfigError(f"{where}: unknown key {key!r}; allowed keys: {allowed}")
-        changes[key] = _coerce(value, types[key], f"{where}.{key}")
-    return replace(section, **changes)
+    """`section` (a dataclass) overlaid with one TOML table, parsed by its type hints (dataio.typed_toml)."""
+    return typed_toml.from_table(type(section), values, where, ConfigError, base=section)
 
 
 SECTIONS = ("model", "data", "optim", "run")
@@ -226,16 +182,13 @@ SECTIONS = ("model", "data", "optim", "run")
 
 def apply_dict(cfg: TrainConfig, values: dict, source: str = "<dict>") -> TrainConfig:
     """Overlay a nested dict ({"model": {...}, ...}, optional "recipe") onto `cfg`; validate types."""
-    allowed = ["recipe", *SECTIONS]
-    for key in values:
-        if key not in allowed:
-            raise ConfigError(f"{source}: unknown key {key!r}; allowed top-level keys: {allowed}")
+    typed_toml.check_keys(values, ["recipe", *SECTIONS], source, ConfigError, what="top-level keys")
     changes = {}
     for name in SECTIONS:
         if name in values:
             changes[name] = _update_section(getattr(cfg, name), values[name], f"{source}: [{name}]")
     if "recipe" in values:
-        changes["recipe"] = _coerce(values["recipe"], str, f"{source}: recipe")
+        changes["recipe"] = typed_toml.coerce(values["recipe"], str, f"{source}: recipe", ConfigError)
     return replace(cfg, **changes)
 
 
@@ -322,17 +275,7 @@ def _check_sizes(cfg: TrainConfig, need) -> None:
 
 
 def load_toml(path: str | Path) -> dict:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        raise ConfigError("reading TOML configs needs Python ≥ 3.11 (tomllib)") from None
-    from dataio.errors import read_text_utf8
-
-    path = Path(path)
-    try:
-        return tomllib.loads(read_text_utf8(path, ConfigError, "config file"))
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    return typed_toml.read_toml(path, ConfigError, "config file")
 
 
 def resolve_config(recipe_name: str | None = None, config_file: str | Path | None = None,
@@ -376,31 +319,11 @@ def model_config_from_dict(d: dict, source: str = "<dict>") -> ModelConfig:
     return _update_section(ModelConfig(), d, f"{source}: [model]")
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isfinite(v):
-            return repr(v)
-        raise ConfigError(f"cannot write non-finite float {v} to TOML")
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string is a valid TOML basic string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ConfigError(f"cannot write {type(v).__name__} to TOML")
-
-
 def config_to_toml(cfg: TrainConfig) -> str:
-    d = config_to_dict(cfg)
-    lines = [f"recipe = {_toml_value(d['recipe'])}"]
-    for name in SECTIONS:
-        lines.append("")
-        lines.append(f"[{name}]")
-        for k, v in d[name].items():
-            lines.append(f"{k} = {_toml_value(v)}")
-    return "\n".join(lines) + "\n"
+    try:
+        return typed_toml.to_toml({"recipe": cfg.recipe, **{name: getattr(cfg, name) for name in SECTIONS}})
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def save_config_toml(cfg: TrainConfig, path: str | Path) -> None:

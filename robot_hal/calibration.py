@@ -8,13 +8,14 @@ and the key.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from dataio import typed_toml
 from robot_hal.interface import RobotSpec
-from robot_hal.real_config import _NUM, ConfigError, _read_toml, _take
+from robot_hal.real_config import ConfigError
 
 
 @dataclass(frozen=True)
@@ -53,37 +54,47 @@ class Calibration:
                 )
 
 
-_CAL_KEYS = {"format": (int, 1), "cameras": (dict, None), "joint_offsets": (dict, {})}
-_CAM_KEYS = {"width": (int, None), "height": (int, None), "K": (list, None), "distortion": (list, None), "T_base_camera": (list, None)}
+@dataclass(frozen=True)
+class _CameraTable:
+    """One eye's table as the file holds it (typed by dataio.typed_toml; shapes checked below)."""
+
+    width: int = field(metadata={"gt": 0})
+    height: int = field(metadata={"gt": 0})
+    K: list[list[float]]
+    distortion: list[float]
+    T_base_camera: list[list[float]]
+
+
+@dataclass(frozen=True)
+class _Cameras:
+    left: _CameraTable
+    right: _CameraTable
+
+
+@dataclass(frozen=True)
+class _CalibrationFile:
+    cameras: _Cameras
+    format: int = 1
+    joint_offsets: dict[str, float] = field(default_factory=dict)
 
 
 def load_calibration(path: str | Path) -> Calibration:
     """Read and validate a calibration TOML (format 1, docs/hardware.md)."""
     path = Path(path)
-    raw = _take(_read_toml(path, "calibration file"), _CAL_KEYS, path)
-    if raw["format"] != 1:
-        raise ConfigError(f"{path}: key 'format' is {raw['format']}; this driver reads format 1")
-    if raw["cameras"] is None:
-        raise ConfigError(f"{path}: missing table [cameras.left] / [cameras.right]")
-    cams = _take(raw["cameras"], {"left": (dict, None), "right": (dict, None)}, path, "cameras.")
+    raw = typed_toml.from_table(_CalibrationFile, typed_toml.read_toml(path, ConfigError, "calibration file"),
+                                f"{path}:", ConfigError)
+    if raw.format != 1:
+        raise ConfigError(f"{path}: key 'format' is {raw.format}; this driver reads format 1")
     eyes = {}
     for eye in ("left", "right"):
-        if cams[eye] is None:
-            raise ConfigError(f"{path}: missing table [cameras.{eye}]")
-        c = _take(cams[eye], _CAM_KEYS, path, f"cameras.{eye}.")
-        for key, value in c.items():
-            if value is None:
-                raise ConfigError(f"{path}: missing key 'cameras.{eye}.{key}'")
-        eyes[eye] = CameraCalibration(
-            width=c["width"],
-            height=c["height"],
-            K=_matrix(c["K"], (3, 3), path, f"cameras.{eye}.K"),
-            distortion=_matrix(c["distortion"], None, path, f"cameras.{eye}.distortion"),
-            T_base_camera=_matrix(c["T_base_camera"], (4, 4), path, f"cameras.{eye}.T_base_camera"),
+        c, key = getattr(raw.cameras, eye), f"cameras.{eye}"
+        cam = eyes[eye] = CameraCalibration(
+            width=c.width,
+            height=c.height,
+            K=_matrix(c.K, (3, 3), path, f"{key}.K"),
+            distortion=_matrix(c.distortion, None, path, f"{key}.distortion"),
+            T_base_camera=_matrix(c.T_base_camera, (4, 4), path, f"{key}.T_base_camera"),
         )
-        cam, key = eyes[eye], f"cameras.{eye}"
-        if cam.width <= 0 or cam.height <= 0:
-            raise ConfigError(f"{path}: {key}.width/height must be > 0")
         if cam.distortion.ndim != 1 or cam.distortion.shape[0] not in (4, 5, 8):
             raise ConfigError(f"{path}: {key}.distortion must have 4, 5 or 8 entries, got shape {cam.distortion.shape}")
         if not (cam.K[0, 0] > 0 and cam.K[1, 1] > 0 and np.allclose(cam.K[2], [0, 0, 1])):
@@ -91,12 +102,7 @@ def load_calibration(path: str | Path) -> Calibration:
         R = cam.T_base_camera[:3, :3]
         if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0 and np.allclose(cam.T_base_camera[3], [0, 0, 0, 1])):
             raise ConfigError(f"{path}: {key}.T_base_camera must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
-    offsets = {}
-    for name, value in raw["joint_offsets"].items():
-        if isinstance(value, bool) or not isinstance(value, _NUM) or not -1e300 < value < 1e300:
-            raise ConfigError(f"{path}: key 'joint_offsets.{name}' must be a finite number, got {type(value).__name__} {value!r}")
-        offsets[name] = float(value)
-    return Calibration(left=eyes["left"], right=eyes["right"], joint_offsets=offsets)
+    return Calibration(left=eyes["left"], right=eyes["right"], joint_offsets=dict(raw.joint_offsets))
 
 
 def _matrix(value: list, shape: tuple[int, int] | None, file: Path, key: str) -> np.ndarray:

@@ -598,16 +598,16 @@ def test_overwrite_replaces_only_the_run_outputs(tmp_path):
 ROBOT_CASES = {  # id: (doc, which file, TOML text, fragments)
     "robot-config-not-utf8": ("a robot config that is not UTF-8", "config", b"# caf\xe9\ncontrol_rate_hz = 10.0\n", ("not UTF-8",)),
     "robot-config-nan-rate": ("a robot config with `control_rate_hz = nan`", "config", b"control_rate_hz = nan\n",
-                              ("'control_rate_hz' must be a finite number",)),
+                              ("control_rate_hz: expected a finite number",)),
     "robot-config-inf-rate": ("a robot config with `servo_rate_hz = inf` (was an OverflowError)", "config", b"servo_rate_hz = inf\n",
-                              ("'servo_rate_hz' must be a finite number",)),
+                              ("servo_rate_hz: expected a finite number",)),
     "robot-config-unknown-key": ("a robot config with an unknown key", "config", b"rate = 10\n", ("unknown key 'rate'", "allowed keys")),
     "robot-config-ratio": ("a robot config whose servo rate is not a whole multiple of the control rate", "config",
                            b"control_rate_hz = 7.0\n", ("must be a whole number",)),
     "calibration-huge-number": ("a calibration whose K holds a 400-digit integer (was an OverflowError)", "calibration",
-                                None, ("cameras.left.K", "array of numbers")),
+                                None, ("cameras.left.K[0][0]", "expected a finite number")),
     "calibration-nan-offset": ("a calibration with a NaN joint offset (was accepted)", "calibration", None,
-                               ("joint_offsets.r_j1", "finite number")),
+                               ("joint_offsets.r_j1", "expected a finite number")),
 }
 
 

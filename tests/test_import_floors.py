@@ -5,8 +5,8 @@
 - no import statement in a package's files, at the top or inside a function, names a forbidden
   package (the lazy imports a fresh import would not run).
 
-Floors, bottom up: robot_hal (the robot contract), dataio (the file layer; it may read the motor names
-from robot_hal); sim (the twin) and
+Floors, bottom up: dataio (the file layer: atomic writes, dataset formats, the typed-TOML loader,
+progress); robot_hal (the robot contract; its config files are read with dataio's loader); sim (the twin) and
 msarnn (the policy); studies (scenarios, runner, reports); the CLI (msarnn/cli.py), scripts and
 benchmarks, which wire everything.
 """
@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: package → top-level packages none of its files may import (the CLI is the one wiring place)
 FORBIDDEN = {
-    "robot_hal": {"torch", "sim", "msarnn", "studies", "dataio"},
-    "dataio": {"torch", "pybullet", "sim", "msarnn", "studies"},
+    "dataio": {"torch", "pybullet", "robot_hal", "sim", "msarnn", "studies"},
+    "robot_hal": {"torch", "sim", "msarnn", "studies"},
     "sim": {"msarnn", "studies"},
     "msarnn": {"sim", "pybullet", "studies"},
     "studies": {"msarnn"},

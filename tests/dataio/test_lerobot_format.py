@@ -10,6 +10,7 @@ from studies.collect import package_version
 from dataio.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, list_episodes, load_episode, write_episode
 from sim.episode import run_task_episode
 from dataio.lerobot_format import CAMERAS, decode_video, export_lerobot, is_lerobot_dataset, read_lerobot
+from robot_hal.urdf_spec import MOTOR_NAMES
 from sim.world import World, WorldConfig
 
 T = 12
@@ -44,7 +45,7 @@ def npz_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def exported(npz_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("lerobot") / "take_kettle"
-    summary = export_lerobot(npz_dir, out, quiet=True)
+    summary = export_lerobot(npz_dir, out, MOTOR_NAMES, quiet=True)
     assert summary["episodes"] == 2 and summary["frames"] == 2 * T
     return out
 
@@ -101,7 +102,7 @@ def test_the_layout_is_lerobot_v3(exported):
 
 def test_av1_is_smaller_and_lossy_but_close(npz_dir, exported, tmp_path):
     out = tmp_path / "av1"
-    export_lerobot(npz_dir, out, codec="av1", quiet=True)
+    export_lerobot(npz_dir, out, MOTOR_NAMES, codec="av1", quiet=True)
     size = lambda d: sum(p.stat().st_size for p in d.rglob("*.mp4"))  # noqa: E731
     assert size(out) < size(exported)
     (_, ep), ref = next(read_lerobot(out)), load_episode(list_episodes(npz_dir)[0])
@@ -111,14 +112,14 @@ def test_av1_is_smaller_and_lossy_but_close(npz_dir, exported, tmp_path):
 
 def test_bad_input_is_named(npz_dir, exported, tmp_path):
     with pytest.raises(FileExistsError, match="exists and is not empty"):
-        export_lerobot(npz_dir, exported, quiet=True)
+        export_lerobot(npz_dir, exported, MOTOR_NAMES, quiet=True)
     mixed = tmp_path / "mixed"
     write_episode(episode_path(mixed, 0), load_episode(list_episodes(npz_dir)[0]))
     other = load_episode(list_episodes(npz_dir)[1])
     write_episode(episode_path(mixed, 1), Episode(other.left, other.right, other.motor, other.target, other.stages,
                                                   {**other.meta, "task": "place_coffee"}))
     with pytest.raises(DatasetError, match=r"episode_000001.npz: meta task is 'place_coffee'.*'take_kettle'"):
-        export_lerobot(mixed, tmp_path / "mixed_out", quiet=True)
+        export_lerobot(mixed, tmp_path / "mixed_out", MOTOR_NAMES, quiet=True)
     assert not (tmp_path / "mixed_out").exists() and not list(tmp_path.glob("mixed_out.tmp-*"))  # nothing half-written
     bad = tmp_path / "old"
     (bad / "meta").mkdir(parents=True)

@@ -6,11 +6,12 @@ from msarnn.checkpoint import load_checkpoint
 from msarnn.data import load_episodes
 from msarnn.train import dataset_task, train
 from dataio.lerobot_format import export_lerobot
+from robot_hal.urdf_spec import MOTOR_NAMES
 
 
 def test_a_lerobot_folder_loads_like_the_npz_folder_and_trains(dataset_dir, tmp_path):
     lerobot_dir = tmp_path / "lerobot"
-    export_lerobot(dataset_dir, lerobot_dir, quiet=True)
+    export_lerobot(dataset_dir, lerobot_dir, MOTOR_NAMES, quiet=True)
     a = load_episodes(dataset_dir, 16, 32)
     b = load_episodes(lerobot_dir, 16, 32)
     assert b.names == a.names == [f"episode_{i:06d}.npz" for i in range(4)]

@@ -191,17 +191,19 @@ def test_spec_comes_from_the_urdf(tmp_path):
 @pytest.mark.parametrize(
     "body, needles",
     [
-        ("control_rate = 10.0\n", ["unknown key 'control_rate'", "allowed keys", "control_rate_hz", "transport"]),
-        ('[transport]\nkind = "tcp"\nport = 5\n', ["unknown key 'transport.port'", "in [transport]", "address, client_key, images, jpeg_quality, kind, server_key, timeout_s"]),
-        ('control_rate_hz = "10"\n', ["'control_rate_hz' must be a number", "str '10'"]),
-        ("servo_rate_hz = true\n", ["'servo_rate_hz' must be a number", "bool"]),
-        ("[cameras]\nleft = 1.5\n", ["'cameras.left' must be a integer or string", "float"]),
-        ('[transport]\nkind = "can"\n', ["'transport.kind' is 'can'", "none, zmq, ros2, tcp"]),
-        ("control_rate_hz = -1.0\n", ["'control_rate_hz' must be > 0"]),
+        ("control_rate = 10.0\n", ["unknown key 'control_rate'", "allowed keys", "control_rate_hz", "transport",
+                                   "did you mean 'control_rate_hz'"]),
+        ('[transport]\nkind = "tcp"\nport = 5\n', ["transport: unknown key 'port'",
+                                                   "'kind', 'address', 'timeout_s', 'images', 'jpeg_quality', 'server_key', 'client_key'"]),
+        ('control_rate_hz = "10"\n', ["control_rate_hz: expected a number", "got '10'"]),
+        ("servo_rate_hz = true\n", ["servo_rate_hz: expected a number", "got True"]),
+        ("[cameras]\nleft = 1.5\n", ["cameras.left: expected an integer or a string", "got 1.5"]),
+        ('[transport]\nkind = "can"\n', ["transport.kind: 'can' is not allowed", "none, zmq, ros2, tcp"]),
+        ("control_rate_hz = -1.0\n", ["control_rate_hz: -1.0 is out of range; allowed: > 0"]),
         ("control_rate_hz = 7.0\n", ["servo_rate_hz / control_rate_hz must be a whole number"]),
         ('calibration = "nope.toml"\n', ["'calibration' points to", "nope.toml", "does not exist"]),
-        ("control_rate_hz = = 3\n", ["is not valid TOML"]),
-        ("transport = 3\n", ["'transport' must be a table"]),
+        ("control_rate_hz = = 3\n", ["not valid TOML"]),
+        ("transport = 3\n", ["transport: expected a table of keys"]),
     ],
 )
 def test_bad_config_files_give_clear_errors(tmp_path, body, needles):
@@ -215,7 +217,7 @@ def test_bad_config_files_give_clear_errors(tmp_path, body, needles):
 
 
 def test_missing_config_file(tmp_path):
-    with pytest.raises(ConfigError, match="robot config .*missing.toml does not exist"):
+    with pytest.raises(ConfigError, match="missing.toml: robot config not found"):
         RealRobotDriver.from_config(tmp_path / "missing.toml", spec=SPEC)
 
 
