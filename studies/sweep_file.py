@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from studies.scenario import (SWEEP_KEYS, TASKS, Scenario, ScenarioError, _check_keys, _integer, _read_toml, _show,
-                          _Src, _string, load_scenario)
+from studies.scenario import SWEEP_KEYS, TASKS, Scenario, ScenarioError, load_scenario
+from studies.scenario_file import _check_keys, _integer, _read_toml, _show, _Src, _string
 
 
 @dataclass(frozen=True)
