@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
+
+from dataio.errors import InputError
 
 INT64_MAX = 2**63 - 1
 
@@ -54,3 +57,19 @@ def names(text: str) -> list[str]:
     if not out:
         raise argparse.ArgumentTypeError(f"{text!r} names nothing; allowed: one or more names, comma-separated")
     return out
+
+
+def sub_parser(subparsers, name: str, help: str, example: str) -> argparse.ArgumentParser:
+    """One command's parser: its help line, the same as description, and an example as epilog."""
+    return subparsers.add_parser(  # help is %-formatted by argparse, the description is not
+        name, help=help.replace("%", "%%"), description=help, epilog=f"example:\n  {example}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def check_new_file(path: Path, option: str, overwrite: bool) -> None:
+    """Refuse to replace an existing file unless --overwrite was given."""
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder; allowed: a file name")
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{option} {path} exists; pass --overwrite to replace it, or choose another {option}")

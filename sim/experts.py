@@ -50,7 +50,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from robot_hal.interface import ARM, BASE_AND_LIFT, BASE_Y, FINGERS, MOTOR_DOF, Observation
+from robot_hal.interface import ARM, BASE_AND_LIFT, FINGERS, MOTOR_DOF, Observation
 from robot_hal.loop import PolicyAction
 from sim.kinematics import ArmKinematics, IKConfig
 

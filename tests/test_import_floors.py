@@ -7,7 +7,7 @@
 
 Floors, bottom up: dataio (the file layer: atomic writes, dataset formats, the typed-TOML loader,
 progress); robot_hal (the robot contract; its config files are read with dataio's loader); sim (the twin) and
-msarnn (the policy); studies (scenarios, runner, reports); the CLI (msarnn/cli.py), scripts and
+msarnn (the policy); studies (scenarios, runner, reports); the CLI (msarnn/cli*.py), scripts and
 benchmarks, which wire everything.
 """
 from __future__ import annotations
@@ -33,6 +33,8 @@ FORBIDDEN = {
 }
 #: files allowed to wire the floors together, with the reason
 WIRING = {"msarnn/cli.py": "the command line wires every floor",
+          "msarnn/cli_data.py": "the command line: collect, view, export-dataset, ...",
+          "msarnn/cli_studies.py": "the command line: eval, sweep, report, look, demo, ...",
           "msarnn/argtypes.py": "the command line's option types"}
 
 

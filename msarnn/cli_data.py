@@ -1,0 +1,162 @@
+"""`msarnn` commands on the twin's robot and its datasets: info, collect, dagger, view, check-data, export-dataset.
+
+Each command is a pair: `add_<command>(subparsers)` (its options, with an example) and `_cmd_<command>(args)`;
+msarnn.cli composes them. Imports are deferred to the command that needs them.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from dataio.errors import InputError
+from msarnn.argtypes import check_new_file, count, number, sub_parser as _sub
+
+
+def add_info(sub) -> None:
+    p = _sub(sub, "info", "print the robot's actuated DoF (names, limits) read from the URDF", "msarnn info")
+    p.add_argument("--urdf", default=None, help="robot URDF (default: the shipped mobile manipulator)")
+    p.set_defaults(func=_cmd_info)
+
+
+def _cmd_info(args) -> int:
+    from robot_hal.urdf_spec import DEFAULT_URDF, load_robot_spec
+
+    spec = load_robot_spec(args.urdf or DEFAULT_URDF)
+    print(f"robot: {args.urdf or DEFAULT_URDF}")
+    print(f"actuated DoF: {len(spec.joints)}  (9 arm + 4 base)   stereo {spec.camera_width}x{spec.camera_height}, "
+          f"baseline {spec.stereo_baseline:.3f} m")
+    print(f"{'#':>2} {'joint':<12} {'lower':>8} {'upper':>8} {'vel':>7} {'acc':>7} {'jerk':>7} {'effort':>7}")
+    for i, j in enumerate(spec.joints):
+        print(f"{i:>2} {j.name:<12} {j.lower:>8.3f} {j.upper:>8.3f} {j.max_velocity:>7.2f} {j.max_acceleration:>7.2f} "
+              f"{j.max_jerk:>7.1f} {j.max_effort:>7.1f}")
+    return 0
+
+
+def add_collect(sub) -> None:
+    from sim.tasks import TASK_NAMES
+
+    p = _sub(sub, "collect", "collect scripted-expert demonstrations (one .npz per episode; resumable)",
+             "msarnn collect --task place_coffee --episodes 54 --out data/place_coffee --workers 2 --seed 0")
+    p.add_argument("--task", required=True, choices=TASK_NAMES)
+    p.add_argument("--episodes", type=count(1, 100_000), default=54,
+                   help="successful demonstrations to keep (default 54, as in the paper)")
+    p.add_argument("--out", required=True, help="dataset folder (created; re-running resumes)")
+    p.add_argument("--workers", type=count(1, 256), default=1, help="parallel worker processes (one twin each)")
+    p.add_argument("--seed", type=count(0), default=0, help="collection seed; attempt a uses world seed f(seed, a)")
+    p.add_argument("--start-distance", type=number(0.0, 2.0, " m"), default=0.5,
+                   help="metres behind the working pose (default 0.5)")
+    p.add_argument("--placements", choices=("taught", "fixed"), default="taught",
+                   help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
+                        "fixed = always the nominal place (the layout before 2026-12-15)")
+    p.set_defaults(func=_cmd_collect)
+
+
+def _cmd_collect(args) -> int:
+    from studies.collect import collect
+
+    summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
+                      start_distance=args.start_distance, placements=args.placements)
+    print(json.dumps(summary, indent=2))
+    print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
+    return 1 if "error" in summary else 0
+
+
+def add_dagger(sub) -> None:
+    p = _sub(sub, "dagger", "one DAgger round in the twin: the learner drives, the expert takes over and relabels "
+             "(aggregate dataset = demonstrations + relabelled episodes; resumable)",
+             "msarnn dagger --task take_kettle --policy runs/take_kettle-msa --demos data/take_kettle "
+             "--episodes 54 --out data/take_kettle-dagger1")
+    p.add_argument("--task", required=True, choices=TASK_NAMES)
+    p.add_argument("--policy", required=True, help="the learner: a checkpoint (or run) folder")
+    p.add_argument("--demos", required=True, help="the demonstrations (a dataset folder) the round aggregates with")
+    p.add_argument("--episodes", type=count(1, 100_000), default=54, help="relabelled episodes to keep (default 54)")
+    p.add_argument("--out", required=True, help="aggregate dataset folder (created; re-running resumes)")
+    p.add_argument("--seed", type=count(0), default=1, help="round seed: layouts, takeover steps, world seeds (default 1)")
+    p.add_argument("--takeover", type=count(1, 149), nargs=2, default=[10, 60], metavar=("MIN", "MAX"),
+                   help="the expert takes over at a step drawn uniformly from [MIN, MAX] (default 10 60)")
+    p.add_argument("--start-distance", type=number(0.0, 2.0, " m"), default=0.5,
+                   help="metres behind the working pose (default 0.5)")
+    p.set_defaults(func=_cmd_dagger)
+
+
+def _cmd_dagger(args) -> int:
+    from studies.dagger import dagger
+
+    summary = dagger(args.task, args.policy, args.demos, args.episodes, args.out, seed=args.seed,
+                     takeover=(args.takeover[0], args.takeover[1]), start_distance=args.start_distance)
+    print(json.dumps(summary, indent=2))
+    print(f"aggregate dataset: {summary['out']} ({summary['demonstrations']} demonstrations + "
+          f"{summary['dagger_kept']} relabelled episodes); train on it with msarnn train --data {summary['out']}")
+    return 1 if "error" in summary else 0
+
+
+def add_view(sub) -> None:
+    p = _sub(sub, "view", "render a dataset episode as a PNG strip or an MP4 (stereo side by side, stage flags)",
+             "msarnn view data/place_coffee/episode_000000.npz --out ep0.mp4")
+    p.add_argument("episode")
+    p.add_argument("--out", default=None, help=".png (strip) or .mp4; default: beside the episode, .png")
+    p.add_argument("--every", type=count(1), default=15, help="strip: one frame every N steps")
+    p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
+    p.set_defaults(func=_cmd_view)
+
+
+def _cmd_view(args) -> int:
+    from dataio.dataset import load_episode
+    from studies.video import episode_frames, write_mp4, write_strip
+
+    out = Path(args.out or Path(args.episode).with_suffix(".png"))
+    if out.suffix not in (".png", ".mp4"):
+        raise InputError(f"--out {out}: suffix {out.suffix or '(none)'!r} is not allowed; allowed: .png (strip) or .mp4 (video)")
+    check_new_file(out, "--out", args.overwrite)
+    ep = load_episode(args.episode)
+    if out.suffix == ".mp4":
+        write_mp4(episode_frames(ep), out)
+    else:
+        write_strip(episode_frames(ep, every=args.every), out, every=1)
+    flags = {n: bool(v) for n, v in zip(ep.meta["stage_names"], ep.stages[-1])}
+    print(f"{args.episode}: task {ep.meta['task']}, seed {ep.meta['seed']}, {ep.length} steps, final stages {flags}")
+    print(f"wrote {out}")
+    return 0
+
+
+def add_check_data(sub) -> None:
+    p = _sub(sub, "check-data", "validate every episode file of a dataset folder", "msarnn check-data data/place_coffee")
+    p.add_argument("data")
+    p.set_defaults(func=_cmd_check_data)
+
+
+def _cmd_check_data(args) -> int:
+    from studies.collect import check_dataset
+
+    problems = check_dataset(args.data)
+    for p in problems:
+        print(p)
+    n = len(list(Path(args.data).glob("episode_*.npz")))
+    print(f"{args.data}: {n} episode files, {len(problems)} bad")
+    return 1 if problems else 0
+
+
+def add_export_dataset(sub) -> None:
+    from dataio.lerobot_format import CODECS, FORMATS
+
+    p = _sub(sub, "export-dataset", "write a dataset folder as a LeRobot v3.0 dataset (parquet + mp4; docs/datasets.md)",
+             "msarnn export-dataset --data data/take_kettle --format lerobot --out exports/take_kettle")
+    p.add_argument("--data", required=True, metavar="DIR", help="folder of episode_*.npz files (one task)")
+    p.add_argument("--format", required=True, choices=FORMATS)
+    p.add_argument("--out", required=True, metavar="OUT", help="dataset folder to create (must not exist or be empty)")
+    p.add_argument("--codec", default="h264", choices=sorted(CODECS),
+                   help="h264: lossless YUV 4:4:4 (default); av1: LeRobot's defaults (yuv420p, crf 30), smaller, lossy")
+    p.add_argument("--crf", type=int, default=None, help="override the codec's constant rate factor")
+    p.set_defaults(func=_cmd_export_dataset)
+
+
+def _cmd_export_dataset(args) -> int:
+    from dataio.lerobot_format import export_lerobot
+    from robot_hal.urdf_spec import MOTOR_NAMES
+
+    summary = export_lerobot(args.data, args.out, MOTOR_NAMES, codec=args.codec, crf=args.crf)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+COMMANDS = (add_info, add_collect, add_dagger, add_view, add_check_data, add_export_dataset)
