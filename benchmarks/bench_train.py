@@ -35,8 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from msarnn.config import TrainConfig, apply_overrides, recipe, validate  # noqa: E402
 from msarnn.data import MotorNormalizer, SequenceSampler, load_episodes, split_indices  # noqa: E402
-from msarnn.loss import alpha_at, msarnn_loss  # noqa: E402
-from msarnn.train import build_model  # noqa: E402
+from msarnn.train import build_model, train_step  # noqa: E402
 from dataio.dataset import Episode, episode_path, write_episode  # noqa: E402
 from robot_hal.interface import ARM, BASE_POSE, BASE_X, BASE_Y, FINGERS, LIFT, MOTOR_DOF  # noqa: E402
 
@@ -222,11 +221,7 @@ def measure_throughput(cfg: TrainConfig, data, steps: int, warmup: int, log) -> 
     for step in range(warmup + steps):
         t0 = time.perf_counter()
         batch = sampler.batch(step)
-        out, _ = model(batch.left, batch.right, batch.motor_in)
-        terms = msarnn_loss(out, batch.motor, batch.mask, alpha_at(step, cfg.optim), cfg.optim.smooth_weight)
-        opt.zero_grad(set_to_none=True)
-        terms.total.backward()
-        opt.step()
+        train_step(model, opt, batch, step, cfg)  # the trainer's own step: lr schedule, loss, clipping, Adam
         times.append(time.perf_counter() - t0)
         log(f"  step {step}: {times[-1]:.2f} s")
     steady = np.median(times[warmup:])

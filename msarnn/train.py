@@ -184,13 +184,36 @@ def _config_diff(a: TrainConfig, b: TrainConfig) -> list[str]:
     return out
 
 
-def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
-          on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
-    """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
-    `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
-    (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA."""
-    cfg = validate(cfg)
-    run_dir = Path(run_dir)
+def train_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch, step: int, cfg: TrainConfig) -> dict:
+    """One optimizer step at `step` (0-based) over one batch of B sequences: the learning-rate schedule
+    (lr_at), the loss with its α ramp (msarnn.loss), backward, gradient clipping, Adam. Shared by train()
+    and benchmarks/bench_train.py. Returns the step's metrics; FloatingPointError on a non-finite loss."""
+    lr, alpha = lr_at(step, cfg), alpha_at(step, cfg.optim)
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
+    terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight,
+                        batch.keypoints, cfg.optim.keypoint_weight, cfg.optim.chunk_weight)
+    optimizer.zero_grad(set_to_none=True)
+    terms.total.backward()
+    if cfg.optim.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
+    optimizer.step()
+    loss_value = float(terms.total.detach())
+    if not math.isfinite(loss_value):
+        raise FloatingPointError(f"step {step + 1}: loss is {loss_value}; lower optim.lr or set optim.grad_clip")
+    metrics = {"loss": loss_value, "joint": terms.joint.item(), "motor": terms.motor.item(),
+               "smooth": terms.smooth.item(), "points": terms.points.item(), "alpha": alpha, "lr": lr}
+    if terms.keypoint is not None:
+        metrics["keypoint"] = terms.keypoint.item()
+    if terms.chunk is not None:
+        metrics["chunk"] = terms.chunk.item()
+    return metrics
+
+
+def _restore(cfg: TrainConfig, run_dir: Path, resume: str):
+    """The checkpoint to continue from (None for a fresh run), after checking `resume` and that the
+    saved config is the one asked for."""
     existing = ckpt_io.step_checkpoints(run_dir)
     if resume == "require" and not existing:
         raise ckpt_io.CheckpointError(f"{run_dir}: --resume given but the run folder holds no checkpoint")
@@ -203,15 +226,22 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         if diffs:
             raise ConfigError(f"{run_dir}: cannot resume with a different config ({'; '.join(diffs)}); "
                               f"use another --out or the saved {run_dir / 'config.toml'}")
-    # Device and threads (process-wide; this is the application entry point).
+    return restored
+
+
+def _device(cfg: TrainConfig) -> torch.device:
+    """The training device and torch's threads (process-wide; train() is an application entry point)."""
     device = torch.device(cfg.run.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("run.device is 'cuda' but torch sees no CUDA device; pass --device cpu")
     if cfg.run.threads > 0:
         torch.set_num_threads(cfg.run.threads)
+    return device
 
-    # Data: resized once, cached as uint8; seeded split; normalizer from the training episodes.
-    t0 = time.perf_counter()
+
+def _load_data(cfg: TrainConfig, data_dir: str | Path, restored, run_dir: Path, log):
+    """Episodes resized once (uint8), the seeded split, the base pose in the configured frame, and the
+    normalizer (fitted on the training episodes, or the restored one). Checks the data fits the config."""
     data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width, log=log)
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
     if cfg.data.base_frame == "start":  # the base pose relative to each episode's first step, as online
@@ -223,14 +253,11 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     if cfg.optim.keypoint_weight > 0 and data.keypoints is None:
         raise ConfigError(f"optim.keypoint_weight = {cfg.optim.keypoint_weight} needs keypoints_px in the episodes of "
                           f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")
-    # the data and config are valid: only now does the run folder get written
-    run_dir.mkdir(parents=True, exist_ok=True)
-    save_config_toml(cfg, run_dir / "config.toml")
-    sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
-    log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
-        f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
+    return data, train_idx, val_idx, normalizer
 
-    # Model and optimizer.
+
+def _model_and_optimizer(cfg: TrainConfig, device, restored, log) -> tuple[MSARNN, torch.optim.Optimizer, int]:
+    """The seeded model (or the restored weights) and Adam (or its restored state); the step to start at."""
     model = build_model(cfg).to(device)
     model.set_bf16(cfg.run.bf16)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
@@ -243,71 +270,92 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     if cfg.run.compile:
         model.set_encoder_fn(torch.compile(model.encoder))
         log("torch.compile: the first step compiles the encoder (tens of seconds)")
+    return model, optimizer, start
+
+
+class _Pace:
+    """Seconds per step over the steps since the last log line, and the session's wall time."""
+
+    def __init__(self) -> None:
+        self.t_run = self.t_window = time.perf_counter()
+        self.steps = 0
+
+    def step(self) -> None:
+        self.steps += 1
+
+    def sec_per_step(self) -> float:
+        sec = (time.perf_counter() - self.t_window) / max(1, self.steps)
+        self.t_window, self.steps = time.perf_counter(), 0
+        return sec
+
+    def elapsed(self) -> str:
+        return f"{time.perf_counter() - self.t_run:.1f}"
+
+
+def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
+    return (f"step {done:>6}/{steps} {sec:6.2f} s/step | loss {m['loss']:.4g} L_j {m['joint']:.4g} L_p {m['points']:.3g} "
+            + (f"L_k {m['keypoint']:.3g} " if "keypoint" in m else "")
+            + (f"L_c {m['chunk']:.3g} " if "chunk" in m else "")
+            + f"α {m['alpha']:.2g} lr {m['lr']:.2g}")
+
+
+def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
+          on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
+    """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
+    `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
+    (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA.
+
+    The story: restore (or not) → device → data → the run folder and its config.toml → model and
+    optimizer → steps of train_step, with logging, validation and checkpoints on their schedules."""
+    cfg = validate(cfg)
+    run_dir = Path(run_dir)
+    restored = _restore(cfg, run_dir, resume)
+    device = _device(cfg)
+    t0 = time.perf_counter()
+    data, train_idx, val_idx, normalizer = _load_data(cfg, data_dir, restored, run_dir, log)
+    # the data and config are valid: only now does the run folder get written
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config_toml(cfg, run_dir / "config.toml")
+    sampler = SequenceSampler(data, train_idx, normalizer, cfg.optim.batch_size, cfg.data.window, cfg.data, cfg.run.seed)
+    log(f"{len(train_idx)} training / {len(val_idx)} validation episodes, "
+        f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
+    model, optimizer, start = _model_and_optimizer(cfg, device, restored, log)
     n_params = sum(p.numel() for p in model.parameters())
     log(f"model {cfg.model.variant}: {n_params} parameters, input {cfg.model.image_height}×{cfg.model.image_width}, "
         f"N={cfg.model.num_points}; recipe {cfg.recipe}; {cfg.optim.steps} steps of batch {cfg.optim.batch_size} "
         f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
-
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx]}
+
     losses = LossLog(run_dir, start)
     bar = progress(cfg.optim.steps, "train", initial=start, unit="step", disable=quiet)
     log = functools.partial(log_above, log)  # text lines go above a live bar (on a terminal)
     train_metrics: dict = {}
     val_metrics: dict = {}
     last_saved = start if restored is not None else -1
-    t_run, t_window, steps_in_window = time.perf_counter(), time.perf_counter(), 0
+    pace = _Pace()
     model.train()
-
     for step in range(start, cfg.optim.steps):
-        # One optimizer step over B whole sequences (or windows).
-        lr, alpha = lr_at(step, cfg), alpha_at(step, cfg.optim)
-        for group in optimizer.param_groups:
-            group["lr"] = lr
-        batch = sampler.batch(step).to(device)
-        out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
-        terms = msarnn_loss(out, batch.motor, batch.mask, alpha, cfg.optim.smooth_weight,
-                            batch.keypoints, cfg.optim.keypoint_weight, cfg.optim.chunk_weight)
-        optimizer.zero_grad(set_to_none=True)
-        terms.total.backward()
-        if cfg.optim.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip)
-        optimizer.step()
-        done = step + 1
-        steps_in_window += 1
-        loss_value = float(terms.total.detach())
-        if not math.isfinite(loss_value):
-            raise FloatingPointError(f"step {done}: loss is {loss_value}; lower optim.lr or set optim.grad_clip")
-        train_metrics = {"loss": loss_value, "joint": terms.joint.item(), "motor": terms.motor.item(),
-                         "smooth": terms.smooth.item(), "points": terms.points.item(), "alpha": alpha, "lr": lr}
-        if terms.keypoint is not None:
-            train_metrics["keypoint"] = terms.keypoint.item()
-        if terms.chunk is not None:
-            train_metrics["chunk"] = terms.chunk.item()
-
-        # Logging, validation, checkpoints.
-        if done % cfg.run.log_every == 0 or done == cfg.optim.steps:
-            sec = (time.perf_counter() - t_window) / steps_in_window
-            t_window, steps_in_window = time.perf_counter(), 0
+        train_metrics = train_step(model, optimizer, sampler.batch(step).to(device), step, cfg)
+        done, last = step + 1, step + 1 == cfg.optim.steps
+        pace.step()
+        if done % cfg.run.log_every == 0 or last:
+            sec = pace.sec_per_step()
             losses.add({"step": done, "split": "train", **train_metrics, "sec_per_step": f"{sec:.4f}",
-                        "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
-            bar.set_postfix_str(f"loss {loss_value:.4g}", refresh=False)
-            log(f"step {done:>6}/{cfg.optim.steps} {sec:6.2f} s/step | loss {loss_value:.4g} "
-                f"L_j {train_metrics['joint']:.4g} L_p {train_metrics['points']:.3g} "
-                + (f"L_k {train_metrics['keypoint']:.3g} " if "keypoint" in train_metrics else "")
-                + (f"L_c {train_metrics['chunk']:.3g} " if "chunk" in train_metrics else "")
-                + f"α {alpha:.2g} lr {lr:.2g}")
+                        "elapsed_s": pace.elapsed()})
+            bar.set_postfix_str(f"loss {train_metrics['loss']:.4g}", refresh=False)
+            log(_log_line(done, cfg.optim.steps, sec, train_metrics))
         bar.update(1)
-        if val_idx and (done % cfg.run.val_every == 0 or done == cfg.optim.steps):
+        if val_idx and (done % cfg.run.val_every == 0 or last):
             val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
-                                   alpha, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
+                                   train_metrics["alpha"], cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
                                    cfg.optim.chunk_weight)
-            losses.add({"step": done, "split": "val", **val_metrics, "alpha": alpha, "lr": lr,
-                        "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
+            losses.add({"step": done, "split": "val", **val_metrics, "alpha": train_metrics["alpha"],
+                        "lr": train_metrics["lr"], "elapsed_s": pace.elapsed()})
             log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")
             losses.plot()
-        if done % cfg.run.checkpoint_every == 0 or done == cfg.optim.steps:
+        if done % cfg.run.checkpoint_every == 0 or last:
             ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                     optimizer=optimizer, metrics={"train": train_metrics, "val": val_metrics},
                                     data=data_info)
@@ -323,7 +371,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         final = ckpt_io.step_dir(run_dir, last_saved)
     if val_idx or train_metrics:
         losses.plot()
-    log(f"done: {final} ({time.perf_counter() - t_run:.0f} s this session)")
+    log(f"done: {final} ({float(pace.elapsed()):.0f} s this session)")
     return TrainResult(run_dir=run_dir, checkpoint=final, steps=max(start, cfg.optim.steps), resumed_from=start,
                        train_metrics=train_metrics, val_metrics=val_metrics)
 
