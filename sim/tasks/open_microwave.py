@@ -32,9 +32,9 @@ import pybullet
 
 from robot_hal.interface import BASE_X, BASE_Y, BASE_YAW
 from sim.experts import (
-    WAYPOINT_IK, CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert,
-    PlannedPhase, heading, min_jerk_fractions, pose, rotation_z, steps_for, with_base, with_fingers,
+    WAYPOINT_IK, ExpertContext, heading, min_jerk_fractions, pose, rotation_z, steps_for, with_base, with_fingers,
 )
+from sim.phases import (CartesianMove, GripperMove, Hold, JointMove, PhaseExpert, PlannedPhase, stretch_to_fit)
 from sim.tasks.base import Task, register
 
 OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"
@@ -162,8 +162,7 @@ class ArcPull(PlannedPhase):
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
         a0, grasp = self.task.door_angle(), self.grasp()
         shift = rotation_z(float(q[BASE_YAW]))[:2, :2] @ np.asarray(self.base_shift)
-        n = steps_for(np.array([self.angle - a0]), np.array([self.speed * ctx.dt]), 2)
-        for _ in range(4):
+        def path_of(n: int) -> tuple[np.ndarray, int]:  # the handle along the door's arc, the base sliding along
             path, cur, failures = np.empty((n, len(q))), np.array(q, dtype=np.float64), 0
             for k, s in enumerate(min_jerk_fractions(n)):
                 p, r = self.task.handle_frame(a0 + s * (self.angle - a0))
@@ -171,12 +170,9 @@ class ArcPull(PlannedPhase):
                 cur, ok = ctx.ik(pose(p, r) @ grasp, cur, WAYPOINT_IK)
                 failures += 0 if ok else 1
                 path[k] = cur
-            peak = np.max(np.abs(np.diff(np.vstack([q[None, :], path]), axis=0)) / ctx.max_step)
-            if peak <= 0.9:
-                break
-            n = int(math.ceil(n * peak / 0.8))
-        ctx.ik_failures += failures
-        return path
+            return path, failures
+
+        return stretch_to_fit(ctx, q, steps_for(np.array([self.angle - a0]), np.array([self.speed * ctx.dt]), 2), path_of)
 
 
 class OpenMicrowaveExpert(PhaseExpert):

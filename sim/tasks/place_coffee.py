@@ -33,12 +33,9 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from robot_hal.interface import BASE_Y
-from sim.experts import (
-    FINGER_OPEN, CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert, WaitUntil, body_pose,
-    grasp_rotation, heading, pose, rotation_z, translated, with_base, with_fingers,
-)
+from sim.experts import ExpertContext, body_pose, heading, pose, rotation_z, top_down_grasps, translated
 from sim.grasp import GraspAssist
+from sim.phases import CartesianMove, GripperMove, Hold, PhaseExpert, top_down_grasp
 from sim.tasks.base import Task, register
 
 OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"
@@ -138,15 +135,7 @@ class PlaceCoffeeExpert(PhaseExpert):
     def grasp_candidates(self) -> list[np.ndarray]:
         """TCP poses (4, 4) pinching the handle top-down: both mirror yaws across the handle."""
         t = self.task
-        cup = body_pose(t.client, t.cup_id)
-        s = t.scale
-        handle = cup @ pose([HANDLE_X * s, 0.0, HANDLE_TOP * s - GRASP_BELOW_TOP])
-        yaw = heading(cup[:3, :3])
-        return [pose(handle[:3, 3], grasp_rotation(yaw + k * math.pi)) for k in (0, 1)]
-
-    def grasp_pose(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
-        sol, _ = ctx.ik_best(self.grasp_candidates(), q)
-        return ctx.tcp_pose(sol)
+        return top_down_grasps(body_pose(t.client, t.cup_id), [HANDLE_X * t.scale, 0.0, HANDLE_TOP * t.scale - GRASP_BELOW_TOP])
 
     def place_pose(self, ctx: ExpertContext, clearance: float) -> np.ndarray:
         """TCP pose (4, 4) that puts the cup upright, centred over the coaster, its bottom `clearance` m
@@ -163,19 +152,9 @@ class PlaceCoffeeExpert(PhaseExpert):
     # ------------------------------------------------------------------ phases
     def phases(self):
         t = self.task
-        assist = t.assist
-
-        def drive(ctx, q):  # base to the working pose, arm above the handle at the same time
-            goal = with_fingers(with_base(q, (WORK_X, q[BASE_Y], 0.0)), FINGER_OPEN)
-            return ctx.ik_pregrasp(self.grasp_candidates(), goal, dz=0.12)
-
         return [
-            JointMove("drive", drive, speed=0.5),
-            CartesianMove("approach", lambda ctx, q: translated(self.grasp_pose(ctx, q), dz=0.05), speed=0.2),
-            CartesianMove("descend", lambda ctx, q: self.grasp_pose(ctx, q), speed=0.1),
-            GripperMove("close", max(0.0, HANDLE_HALF_THICKNESS * t.scale - SQUEEZE), speed=0.8),
-            WaitUntil("grip", lambda ctx: assist.is_holding(t.cup_id), max_steps=6),
-            CartesianMove("lift", lambda ctx, q: translated(ctx.tcp_pose(q), dz=0.08), speed=0.15),
+            *top_down_grasp(self.grasp_candidates, WORK_X, max(0.0, HANDLE_HALF_THICKNESS * t.scale - SQUEEZE),
+                            lambda: t.assist.is_holding(t.cup_id), lift_dz=0.08, lift_speed=0.15),
             CartesianMove("carry", lambda ctx, q: self.place_pose(ctx, 0.04), speed=0.2),
             CartesianMove("lower", lambda ctx, q: self.place_pose(ctx, 0.003), speed=0.08),
             GripperMove("open", 0.03, speed=0.8),

@@ -48,10 +48,8 @@ from typing import ClassVar
 import numpy as np
 import pybullet
 
-from sim.experts import (
-    CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert, grasp_rotation, pose, translated,
-    with_base, with_fingers,
-)
+from sim.experts import ExpertContext, grasp_rotation, pose, translated, with_base, with_fingers
+from sim.phases import CartesianMove, GripperMove, Hold, JointMove, PhaseExpert
 from sim.tasks.base import Task, register
 
 OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"

@@ -24,18 +24,14 @@ observed when it starts.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pybullet
 
-from robot_hal.interface import BASE_Y
-from sim.experts import (
-    FINGER_OPEN, CartesianMove, ExpertContext, GripperMove, JointMove, PhaseExpert, WaitUntil, body_pose,
-    grasp_rotation, heading, pose, translated, with_base, with_fingers,
-)
+from sim.experts import ExpertContext, body_pose, top_down_grasps
 from sim.grasp import GraspAssist
+from sim.phases import PhaseExpert, top_down_grasp
 from sim.tasks.base import Task, register
 
 OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"
@@ -121,29 +117,9 @@ class TakeKettleExpert(PhaseExpert):
     def grasp_candidates(self) -> list[np.ndarray]:
         """TCP poses (4, 4) pinching the grip bar top-down: both mirror yaws along the bar."""
         t = self.task
-        kettle = body_pose(t.client, t.kettle_id)
-        s = t.scale
-        grip = kettle @ pose([GRIP_X * s, 0.0, GRIP_Z * s])
-        yaw = heading(kettle[:3, :3])
-        return [pose(grip[:3, 3], grasp_rotation(yaw + k * math.pi)) for k in (0, 1)]
-
-    def grasp_pose(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
-        sol, _ = ctx.ik_best(self.grasp_candidates(), q)
-        return ctx.tcp_pose(sol)
+        return top_down_grasps(body_pose(t.client, t.kettle_id), [GRIP_X * t.scale, 0.0, GRIP_Z * t.scale])
 
     def phases(self):
         t = self.task
-        close_to = max(0.0, GRIP_HALF_THICKNESS * t.scale - SQUEEZE)
-
-        def drive(ctx, q):  # base to the working pose, arm above the grip bar at the same time
-            goal = with_fingers(with_base(q, (WORK_X, q[BASE_Y], 0.0)), FINGER_OPEN)
-            return ctx.ik_pregrasp(self.grasp_candidates(), goal, dz=0.12)
-
-        return [
-            JointMove("drive", drive, speed=0.5),
-            CartesianMove("approach", lambda ctx, q: translated(self.grasp_pose(ctx, q), dz=0.05), speed=0.2),
-            CartesianMove("descend", lambda ctx, q: self.grasp_pose(ctx, q), speed=0.1),
-            GripperMove("close", close_to, speed=0.8),
-            WaitUntil("grip", lambda ctx: t.assist.is_holding(t.kettle_id), max_steps=6),
-            CartesianMove("lift", lambda ctx, q: translated(ctx.tcp_pose(q), dz=EXPERT_LIFT), speed=0.12),
-        ]
+        return top_down_grasp(self.grasp_candidates, WORK_X, max(0.0, GRIP_HALF_THICKNESS * t.scale - SQUEEZE),
+                              lambda: t.assist.is_holding(t.kettle_id), lift_dz=EXPERT_LIFT, lift_speed=0.12)

@@ -7,10 +7,10 @@ import pytest
 from robot_hal.pybullet_robot import PyBulletRobot
 from robot_hal.urdf_spec import HOME_POSE
 from sim.experts import (
-    CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert, WaitUntil, avoid_limits,
-    grasp_rotation, joint_path, min_jerk, min_jerk_fractions, pose, quat_to_matrix, steps_for, translated,
-    wrap_angle,
+    ExpertContext, avoid_limits, grasp_rotation, joint_path, min_jerk, min_jerk_fractions, pose, quat_to_matrix,
+    steps_for, translated, wrap_angle,
 )
+from sim.phases import CartesianMove, GripperMove, Hold, JointMove, PhaseExpert, WaitUntil
 
 
 def test_min_jerk_profile():
