@@ -86,6 +86,10 @@ class Task(abc.ABC):
     #: The attribute holding the target object's body id (the object the scenario's `target` knobs
     #: jitter); distractors with `region.frame = "target"` are placed relative to it (`target_xy`).
     target_body_attr: ClassVar[str] = ""
+    #: Stages that latch: once an event happened (a grasp, an insertion) the flag stays set for the rest
+    #: of the episode; the others are evaluated on the current state at every step (the task contract
+    #: test checks both, tests/sim/tasks/test_task_contract.py).
+    latched_stages: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, world: "World", config: TaskConfig, rng: np.random.Generator) -> None:
         self.world = world

@@ -52,6 +52,7 @@ HANDLE_HALF_LENGTH = 0.08  # m (at size_scale 1), half the bar's length (urdf)
 class OpenMicrowave(Task):
     name = "open_microwave"
     stage_names = ("insert", "pull")
+    latched_stages = ("insert",)
     target_body_attr = "body_id"
 
     def build(self) -> None:

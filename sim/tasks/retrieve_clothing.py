@@ -233,6 +233,7 @@ def cloth_nodes(client, cloth_id: int) -> np.ndarray:
 class RetrieveClothing(Task):
     name = "retrieve_clothing"
     stage_names = ("grasp", "take")
+    latched_stages = ("grasp",)
     target_body_attr = "basket_id"
     needs_deformable_world: ClassVar[bool] = True
 

@@ -57,6 +57,7 @@ WORK_X = 0.0
 class TakeKettle(Task):
     name = "take_kettle"
     stage_names = ("grasp", "lift")
+    latched_stages = ("grasp",)
     target_body_attr = "kettle_id"
 
     def build(self) -> None:

@@ -1,4 +1,4 @@
-"""open_microwave: the door model, the stage checks on hand-set states, and the expert (deterministic, succeeds)."""
+"""open_microwave: the door model and the stage checks on hand-set states (its expert run: test_task_contract.py)."""
 from __future__ import annotations
 
 import math
@@ -6,10 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.episode import run_task_episode
 from sim.experts import pose, with_base, with_fingers
 from sim.tasks import TaskConfig
-from sim.tasks.open_microwave import OPEN_ANGLE, OpenMicrowave
+from sim.tasks.open_microwave import OpenMicrowave
 from sim.world import World, WorldConfig
 
 
@@ -40,12 +39,6 @@ def _robot_at_handle(world: World, opening: float) -> None:
     assert ok
     world.robot.reset(with_fingers(sol, opening))
     world.client.performCollisionDetection()
-
-
-def test_task_is_registered_with_two_stages(world):
-    assert isinstance(world.task, OpenMicrowave)
-    assert world.task.stage_names == ("insert", "pull")
-    assert not world.task.update().any()  # closed door, robot far away
 
 
 def test_pull_is_the_current_door_angle(world):
@@ -114,20 +107,3 @@ def test_yaw_and_position_are_randomized_from_the_seed():
                            task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0))) as w:
         _, r = w.task.handle_frame(0.0)
         np.testing.assert_allclose(r, np.eye(3), atol=1e-9)  # no yaw jitter: the door faces the robot
-
-
-def test_expert_is_deterministic_and_opens_the_door():
-    finals = []
-    for _ in range(2):
-        with World(WorldConfig(task="open_microwave", seed=11, render=False,
-                               task_config=TaskConfig(lateral_offset=0.15))) as w:
-            expert = w.task.make_expert()
-            result = run_task_episode(w, expert, 150)
-            finals.append((result.log.final_motor.copy(), result.final_flags.copy(), w.task.door_angle()))
-            assert result.log.n_clipped == 0
-            assert expert.ctx.ik_failures == 0
-            assert expert.phase == "done"  # finished within the horizon
-    np.testing.assert_array_equal(finals[0][0], finals[1][0])
-    np.testing.assert_array_equal(finals[0][1], finals[1][1])
-    assert finals[0][1].tolist() == [True, True]
-    assert finals[0][2] > OPEN_ANGLE

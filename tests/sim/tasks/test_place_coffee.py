@@ -1,12 +1,10 @@
-"""place_coffee: stage checks on hand-set states, a deterministic and successful expert episode."""
+"""place_coffee: stage checks on hand-set states (its expert run is in the task contract, test_task_contract.py)."""
 import math
 
 import numpy as np
 import pybullet
 import pytest
 
-from sim.episode import run_task_episode
-from sim.tasks import TaskConfig
 from sim.tasks.place_coffee import COASTER_THICKNESS, CUP_HEIGHT, PlaceCoffee
 from sim.world import World, WorldConfig
 
@@ -74,18 +72,3 @@ def test_seeded_layout_differs_between_seeds():
             poses.append((w.task.initial["cup_xy"], w.task.initial["coaster_xy"], w.task.initial["cup_yaw"]))
     assert not np.allclose(poses[0][0], poses[1][0])
     assert not np.allclose(poses[0][1], poses[1][1])
-
-
-def test_expert_episode_succeeds_and_is_deterministic():
-    results = []
-    for _ in range(2):
-        cfg = WorldConfig(task="place_coffee", seed=7, task_config=TaskConfig(lateral_offset=0.15), render=False)
-        with World(cfg) as w:
-            expert = w.task.make_expert()
-            ep = run_task_episode(w, expert, 150)
-            results.append((ep.log.final_motor.copy(), ep.flags.copy(), ep.log.n_clipped, expert.phase))
-    (m0, f0, clip0, phase0), (m1, f1, _, _) = results
-    assert np.array_equal(m0, m1) and np.array_equal(f0, f1)
-    assert f0[-1].tolist() == [True, True]
-    assert clip0 == 0
-    assert phase0 == "done"  # finished within the horizon

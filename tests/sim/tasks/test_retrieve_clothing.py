@@ -1,5 +1,5 @@
-"""retrieve_clothing: the cloth mesh, the cloth grip (anchors), the stage checks on hand-set states, and the
-expert (deterministic, succeeds)."""
+"""retrieve_clothing: the cloth mesh, the cloth grip (anchors) and the stage checks on hand-set states (its
+expert run is in the task contract, test_task_contract.py)."""
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -9,7 +9,6 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
-from sim.episode import run_task_episode
 from sim.experts import grasp_rotation, pose, with_base, with_fingers
 from sim.tasks import TaskConfig
 from sim.tasks.retrieve_clothing import (
@@ -130,20 +129,3 @@ def test_grip_needs_the_fingers_to_close_on_the_cloth(world):
     _command(world, low, 5)
     assert not task.grip.holding
     assert not task.update()[0]
-
-
-def test_expert_is_deterministic_and_takes_the_cloth():
-    finals = []
-    for _ in range(2):
-        with World(WorldConfig(task="retrieve_clothing", seed=7, render=False,
-                               task_config=TaskConfig(lateral_offset=-0.15))) as w:
-            expert = w.task.make_expert()
-            result = run_task_episode(w, expert, 150)
-            finals.append((result.log.final_motor.copy(), result.final_flags.copy(), w.task.nodes()))
-            assert result.log.n_clipped == 0
-            assert expert.ctx.ik_failures == 0
-            assert expert.phase == "done"
-    np.testing.assert_array_equal(finals[0][0], finals[1][0])
-    np.testing.assert_array_equal(finals[0][1], finals[1][1])
-    np.testing.assert_array_equal(finals[0][2], finals[1][2])
-    assert finals[0][1].tolist() == [True, True]

@@ -1,8 +1,7 @@
-"""take_kettle: stage checks on hand-set states, a deterministic and successful expert episode."""
+"""take_kettle: stage checks on hand-set states (its expert run is in the task contract, test_task_contract.py)."""
 import numpy as np
 import pytest
 
-from sim.episode import run_task_episode
 from sim.tasks import TaskConfig
 from sim.tasks.take_kettle import HOLD_STEPS, TakeKettle
 from sim.world import World, WorldConfig
@@ -65,19 +64,3 @@ def test_yaw_is_randomized_within_jitter():
     from sim.tasks.take_kettle import HANDLE_YAW
     assert np.all(np.abs(np.array(yaws) - HANDLE_YAW) <= 0.5)
     assert np.ptp(yaws) > 0.1
-
-
-def test_expert_episode_succeeds_and_is_deterministic():
-    results = []
-    for _ in range(2):
-        cfg = WorldConfig(task="take_kettle", seed=11, task_config=TaskConfig(lateral_offset=-0.15, yaw_jitter=0.52),
-                          render=False)
-        with World(cfg) as w:
-            expert = w.task.make_expert()
-            ep = run_task_episode(w, expert, 150)
-            results.append((ep.log.final_motor.copy(), ep.flags.copy(), ep.log.n_clipped, w.task.assist.attached))
-    (m0, f0, clip0, held0), (m1, f1, _, _) = results
-    assert np.array_equal(m0, m1) and np.array_equal(f0, f1)
-    assert f0[-1].tolist() == [True, True]
-    assert clip0 == 0
-    assert held0 is not None  # still in the hand at the end
