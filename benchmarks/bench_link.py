@@ -42,6 +42,25 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _drive_sine(driver, q0, seconds: float, observe: bool) -> int:
+    """Command a 0.2 Hz sine on joint 0 around q0 at the control rate for `seconds` (paced on the
+    monotonic clock, catching up after an overrun); observe after each command if asked. Returns the steps."""
+    steps = int(seconds / PERIOD)
+    deadline = time.monotonic() + PERIOD
+    for k in range(steps):
+        target = q0.copy()
+        target[0] += 0.1 * np.sin(2 * np.pi * 0.2 * k * PERIOD)
+        driver.command(target)
+        now = time.monotonic()
+        if now < deadline:
+            time.sleep(deadline - now)
+            deadline += PERIOD
+        else:
+            deadline = now + PERIOD
+        if observe:
+            driver.observe()
+    return steps
+
 def _pct(a, q):
     return float(np.percentile(np.asarray(a) * 1e3, q)) if len(a) else float("nan")
 
@@ -121,19 +140,7 @@ def link_row(images: str, seconds: float, scenario: str) -> dict:
     tr = driver.transport
     tr.stats["observe_rtt_s"].clear()
     cpu0, wall0 = _cpu_s(proc.pid), time.monotonic()
-    steps = int(seconds / PERIOD)
-    deadline = time.monotonic() + PERIOD
-    for k in range(steps):
-        target = q0.copy()
-        target[0] += 0.1 * np.sin(2 * np.pi * 0.2 * k * PERIOD)
-        driver.command(target)
-        now = time.monotonic()
-        if now < deadline:
-            time.sleep(deadline - now)
-            deadline += PERIOD
-        else:
-            deadline = now + PERIOD
-        driver.observe()
+    steps = _drive_sine(driver, q0, seconds, observe=True)
     cpu, wall = _cpu_s(proc.pid) - cpu0, time.monotonic() - wall0
     driver.close()
     proc.terminate()
@@ -206,19 +213,8 @@ def setpoint_row(seconds: float) -> dict:
     driver = RealRobotDriver.from_config(cfg, transport=_SinkTransport(address))
     obs = driver.reset()
     q0 = obs.motor.copy()
-    steps = int(seconds / PERIOD)
-    deadline = time.monotonic() + PERIOD
     t_start = time.monotonic()
-    for k in range(steps):
-        target = q0.copy()
-        target[0] += 0.1 * np.sin(2 * np.pi * 0.2 * k * PERIOD)
-        driver.command(target)
-        now = time.monotonic()
-        if now < deadline:
-            time.sleep(deadline - now)
-            deadline += PERIOD
-        else:
-            deadline = now + PERIOD
+    steps = _drive_sine(driver, q0, seconds, observe=False)
     stream = dict(driver.stream_stats)
     driver.close()
     proc.wait(timeout=seconds + 60)

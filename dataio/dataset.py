@@ -84,38 +84,42 @@ def write_episode(path: str | Path, episode: Episode) -> None:
 def read_meta(path: str | Path) -> dict:
     """Read only the JSON metadata of an episode file (fast; validates the schema version)."""
     path = Path(path)
+
+    def read(z):
+        if "meta" not in z.files:
+            raise DatasetError(f"{path}: no 'meta' entry; not an episode file (entries: {sorted(z.files)})")
+        return json.loads(str(z["meta"]))
+
+    meta = _read_npz(path, read)
+    _validate_meta(path, meta)
+    return meta
+
+
+def _read_npz(path: Path, read):
+    """`read(z)` on the open .npz; a missing, truncated or corrupt file is a DatasetError naming it."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            if "meta" not in z.files:
-                raise DatasetError(f"{path}: no 'meta' entry; not an episode file (entries: {sorted(z.files)})")
-            meta = json.loads(str(z["meta"]))
+            return read(z)
     except DatasetError:
         raise
     except FileNotFoundError:
         raise DatasetError(f"{path}: file not found") from None
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, RecursionError) as e:
         raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
-    _validate_meta(path, meta)
-    return meta
 
 
 def load_episode(path: str | Path) -> Episode:
     """Load and fully validate one episode; raises DatasetError naming the file and the problem."""
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in (*ARRAY_KEYS, "meta") if k not in z.files]
-            if missing:
-                raise DatasetError(f"{path}: missing entries {missing}; schema v{SCHEMA_VERSION} needs {list(ARRAY_KEYS) + ['meta']}")
-            arrays = {k: z[k] for k in ARRAY_KEYS}
-            keypoints = z["keypoints_px"] if "keypoints_px" in z.files else None
-            meta = json.loads(str(z["meta"]))
-    except DatasetError:
-        raise
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: file not found") from None
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, RecursionError) as e:
-        raise DatasetError(f"{path}: unreadable or truncated episode file ({type(e).__name__}: {e})") from None
+
+    def read(z):
+        missing = [k for k in (*ARRAY_KEYS, "meta") if k not in z.files]
+        if missing:
+            raise DatasetError(f"{path}: missing entries {missing}; schema v{SCHEMA_VERSION} needs {list(ARRAY_KEYS) + ['meta']}")
+        keypoints = z["keypoints_px"] if "keypoints_px" in z.files else None
+        return {k: z[k] for k in ARRAY_KEYS}, keypoints, json.loads(str(z["meta"]))
+
+    arrays, keypoints, meta = _read_npz(path, read)
     _validate_arrays(path, arrays["left"], arrays["right"], arrays["motor"], arrays["target"], arrays["stages"], meta)
     if keypoints is not None:
         _validate_keypoints(path, keypoints, arrays["motor"].shape[0])

@@ -172,22 +172,22 @@ def _choice(src: _Src, key: str, v: Any, allowed: tuple[str, ...]) -> str:
     return v
 
 
-def _table(src: _Src, key: str, v: Any) -> dict:
-    if not isinstance(v, dict):
-        raise src.error(key, f"expected a table, got {_show(v)}")
+def _typed(src: _Src, key: str, v: Any, typ: type, what: str) -> Any:
+    if not isinstance(v, typ):
+        raise src.error(key, f"expected {what}, got {_show(v)}")
     return v
+
+
+def _table(src: _Src, key: str, v: Any) -> dict:
+    return _typed(src, key, v, dict, "a table")
 
 
 def _bool(src: _Src, key: str, v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise src.error(key, f"expected true or false, got {_show(v)}")
-    return v
+    return _typed(src, key, v, bool, "true or false")
 
 
 def _string(src: _Src, key: str, v: Any) -> str:
-    if not isinstance(v, str):
-        raise src.error(key, f"expected a string, got {_show(v)}")
-    return v
+    return _typed(src, key, v, str, "a string")
 
 
 def _mode_or_range(src: _Src, key: str, v: Any, limit: float) -> tuple[str, Range | None]:
