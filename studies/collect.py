@@ -24,11 +24,9 @@ disturbances, unseen starts and longer start distances are for evaluation, never
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -39,6 +37,7 @@ from dataio.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, 
 from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
+from studies.jobs import append_record, executor, run_jobs
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed")
@@ -239,33 +238,29 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
 
     bar = progress(episodes, f"collect {task}", initial=min(successes(), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
-    next_attempt = 0
-    with open(out / ATTEMPTS_FILE, "a") as log, ProcessPoolExecutor(
-        max_workers=max(1, workers), mp_context=mp.get_context("spawn")
-    ) as pool:
-        running = {}
-        while True:
-            # keep the pool busy while recorded + running attempts might still fall short of `episodes`
-            while len(running) < max(1, workers) and successes() + len(running) < episodes and next_attempt < max_attempts:
-                if next_attempt not in done:
-                    fut = pool.submit(run_attempt, task, next_attempt, seed, str(out), start_distance, HORIZON, placements)
-                    running[fut] = next_attempt
-                next_attempt += 1
-            if not running:
-                break
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                running.pop(fut)
-                r = fut.result()
-                done[r.attempt] = r.success
-                log.write(json.dumps(r.__dict__) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
-                if r.success:
-                    bar.set_postfix_str(f"attempt {r.attempt} ok ({r.wall_s:.1f}s)", refresh=False)
-                    bar.update(1)
-                else:  # shown at once: failures are rare and worth a line
-                    bar.set_postfix_str(f"attempt {r.attempt} FAILED {r.stages}")
+    attempts = iter(range(max_attempts))
+
+    def next_job(running: int):
+        # keep the pool busy while recorded + running attempts might still fall short of `episodes`
+        if successes() + running >= episodes:
+            return None
+        a = next((a for a in attempts if a not in done), None)
+        if a is None:
+            return None
+        return run_attempt, (task, a, seed, str(out), start_distance, HORIZON, placements), a
+
+    pool, workers = executor("pool", max(1, workers))
+    with open(out / ATTEMPTS_FILE, "a") as log, pool:
+        def done_(_attempt: int, r: AttemptResult) -> None:
+            done[r.attempt] = r.success
+            append_record(log, r.__dict__)
+            if r.success:
+                bar.set_postfix_str(f"attempt {r.attempt} ok ({r.wall_s:.1f}s)", refresh=False)
+                bar.update(1)
+            else:  # shown at once: failures are rare and worth a line
+                bar.set_postfix_str(f"attempt {r.attempt} FAILED {r.stages}")
+
+        run_jobs(pool, next_job, done_, in_flight=workers)
     bar.close()
     # the dataset is the `episodes` successful attempts with the smallest indices
     kept = sorted(a for a, ok in done.items() if ok)

@@ -34,11 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.collect import HORIZON, SETTINGS_FILE, run_attempt
 from dataio.dataset import DatasetError, episode_path, list_episodes, load_episode, read_meta
 from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
+from studies.collect import HORIZON, SETTINGS_FILE, run_attempt
+from studies.jobs import append_record
 
 DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
 ATTEMPTS_FILE = "dagger_attempts.jsonl"
@@ -175,10 +176,8 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
                                         "takeover_step": k, "lateral_offset": lateral, "object_offset": placement,
                                         "condition": "nominal"})
             done[a] = r.success
-            log.write(json.dumps({"attempt": a, "success": r.success, "takeover_step": k, "lateral": lateral,
-                                  "placement": placement, "stages": r.stages, "wall_s": r.wall_s}) + "\n")
-            log.flush()
-            os.fsync(log.fileno())
+            append_record(log, {"attempt": a, "success": r.success, "takeover_step": k, "lateral": lateral,
+                                "placement": placement, "stages": r.stages, "wall_s": r.wall_s})
             bar.set_postfix_str(f"attempt {a} {'ok' if r.success else 'expert failed'} (k={k})", refresh=False)
             if r.success:
                 bar.update(1)

@@ -4,7 +4,7 @@
     msarnn sweep scenarios/sweeps/table3.toml --out runs/table3 --backend ray --address auto  # the cluster
                                                                      # this node belongs to (docs/scenarios.md)
 
-`RayExecutor` is the part of `concurrent.futures.Executor` that `studies.sweep.run_sweep` uses —
+`RayExecutor` is the part of `concurrent.futures.Executor` that the job loop (`studies.jobs.run_jobs`) uses —
 `submit(fn, *args)` returning a `concurrent.futures.Future`, and use as a context manager — so the
 sweep loop, its records, its episodes.jsonl (written only by the driver, as each result arrives)
 and its `--resume` are the process pool's, unchanged. Each job is one Ray task of one CPU (the

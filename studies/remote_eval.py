@@ -19,7 +19,6 @@ safety -> network -> the robot's safety and servo).
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 from robot_hal.loop import PolicyAction, run_episode
 from robot_hal.real_driver import HardwareFault, RealRobotDriver
 from studies.report import EPISODES_FILE, load_episodes, write_report
+from studies.jobs import append_record
 from studies.policies import EXPERT, load_policy, policy_name as default_name
 from studies.rollout import episode_record
 from studies.scenario import ScenarioError, load_scenario
@@ -100,9 +100,7 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
                 rec = episode_record(spec, policy_ref, name, twin["stages"], list(twin["stages"].values())[-1], ep_log,
                                      float(twin["tcp_distance_m"]), time.perf_counter() - t0)
                 rec["link"] = link
-                log_file.write(json.dumps(rec) + "\n")
-                log_file.flush()
-                os.fsync(log_file.fileno())
+                append_record(log_file, rec)
                 if not quiet:
                     print(f"episode {i}: {'ok' if rec['success'] else 'fail'} {rec['stages']}  observe p50 "
                           f"{link['observe_rtt'].get('p50_ms')} ms, {ep_log.n_overruns} overruns", flush=True)

@@ -15,18 +15,15 @@ where the jobs run differs — records, episodes.jsonl and resume are the same c
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
-import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from dataio.errors import InputError
 from dataio.progress import progress
+from studies.jobs import BACKENDS, append_record, executor, run_jobs
 from studies.report import EPISODES_FILE, load_episodes, write_report
 from studies.scenario import EpisodeSpec, ScenarioError, load_sweep
 
-BACKENDS = ("pool", "ray")
 
 
 @dataclass(frozen=True)
@@ -125,45 +122,29 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
     done = {_key(r) for r in load_episodes(out)} if log_path.exists() else set()
     jobs = sweep_jobs(sweep)
     todo = [j for j in jobs if j.key not in done]
-    if backend == "ray":
-        from studies.ray_backend import RayExecutor
-
-        executor = RayExecutor(address=address, num_cpus=workers)
-        workers = workers or executor.workers
-    else:
-        workers = workers or os.cpu_count() or 1
-        executor = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    pool, workers = executor(backend, workers, address)
     bar = progress(len(jobs), f"sweep {sweep.name}", initial=len(jobs) - len(todo), unit="ep", disable=quiet)
     video_dir = out / "videos"
     base = str(Path(sweep_path).resolve().parent)
-    with open(log_path, "a") as log, executor as pool:
-        pending = {}
-        it = iter(todo)
-        position = {j.key: n for n, j in enumerate(jobs)}
+    it = iter(todo)
+    position = {j.key: n for n, j in enumerate(jobs)}
 
-        def submit(job: Job) -> None:
-            name = f"{job.spec.task}_{job.spec.scenario}_{job.policy_name}_{job.spec.episode:03d}".replace("/", "-")
-            video = str(video_dir / f"{name}.mp4") if position[job.key] < videos else None
-            trace = str(out / "traces" / f"{name}.npz") if traces else None
-            pending[pool.submit(_run_job, job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace)] = job
+    def next_job(_running: int):
+        job = next(it, None)
+        if job is None:
+            return None
+        name = f"{job.spec.task}_{job.spec.scenario}_{job.policy_name}_{job.spec.episode:03d}".replace("/", "-")
+        video = str(video_dir / f"{name}.mp4") if position[job.key] < videos else None
+        trace = str(out / "traces" / f"{name}.npz") if traces else None
+        return _run_job, (job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace), job
 
-        for job in it:  # keep two jobs per worker in flight
-            submit(job)
-            if len(pending) >= 2 * workers:
-                break
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                job = pending.pop(fut)
-                rec = fut.result()
-                log.write(json.dumps(rec) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
-                bar.set_postfix_str(f"{job.spec.task}/{job.spec.scenario}/{job.policy_name} #{job.spec.episode}: "
-                                    f"{'ok' if rec['success'] else 'fail'}", refresh=False)
-                bar.update(1)
-                nxt = next(it, None)
-                if nxt is not None:
-                    submit(nxt)
+    with open(log_path, "a") as log, pool:
+        def done_(job: Job, rec: dict) -> None:
+            append_record(log, rec)
+            bar.set_postfix_str(f"{job.spec.task}/{job.spec.scenario}/{job.policy_name} #{job.spec.episode}: "
+                                f"{'ok' if rec['success'] else 'fail'}", refresh=False)
+            bar.update(1)
+
+        run_jobs(pool, next_job, done_, in_flight=2 * workers)  # two jobs per worker in flight
     bar.close()
     return write_report(out, title=title or f"Sweep {sweep.name}")
