@@ -1,8 +1,12 @@
 """The RobotInterface contract, one suite over every backend (robot_hal.interface).
 
-Backends: the in-memory FakeRobot (tests/robot_hal/fake_robot.py) and the PyBullet twin
-(robot_hal.pybullet_robot.PyBulletRobot, test id `pybullet_robot`). A new backend joins by adding a
-factory to BACKENDS. Checked: observation shapes, dtypes and units; observations own their memory;
+Backends: the in-memory FakeRobot (tests/robot_hal/fake_robot.py), the PyBullet twin
+(robot_hal.pybullet_robot.PyBulletRobot, test id `pybullet_robot`) and the hardware driver
+(robot_hal.real_driver.RealRobotDriver on an in-memory transport, tests/robot_hal/memory_transport.py,
+test id `real_driver`). A new backend joins by adding a factory to BACKENDS. The driver runs on the
+wall clock, as hardware does (`command` returns at once; its stream thread moves the robot), so the
+suite paces each of its commands to one control period, and the two checks that only a synchronous
+backend can pass (timestamps exactly one period apart, bit-identical reruns) are skipped for it. Checked: observation shapes, dtypes and units; observations own their memory;
 a ramped reachable target is tracked; non-finite commands are refused and the robot holds;
 out-of-range commands are clipped and reported; `command(None)` brings the robot to rest; same
 seed + same command stream -> bit-identical observations; motion never faster than max_velocity.
@@ -11,15 +15,16 @@ The servo's own velocity/acceleration/jerk invariants over many random streams l
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from fake_robot import FakeRobot  # noqa: E402
+from fake_robot import TEST_HOME, FakeRobot  # noqa: E402
+from memory_transport import ready_driver  # noqa: E402
 
 from robot_hal.interface import ARM_AND_FINGERS, BASE_AND_LIFT, MOTOR_DOF, Observation, RobotInterface  # noqa: E402
 from robot_hal.safety import limits_from_spec  # noqa: E402
@@ -34,18 +39,58 @@ def _pybullet(render: bool, seed: int) -> RobotInterface:
     return mod.PyBulletRobot(render=render)  # deterministic by construction (no pixel noise by default)
 
 
-BACKENDS: list[Callable[[bool, int], RobotInterface]] = [
+class _Paced:
+    """A wall-clock backend whose `command` then waits out the rest of its control period, so the
+    suite's "one command = one period" reads the same as for a synchronous backend."""
+
+    realtime = True
+
+    def __init__(self, robot: RobotInterface, home: np.ndarray) -> None:
+        self._robot, self._home, self._deadline = robot, home, None
+
+    def __getattr__(self, name):
+        return getattr(self._robot, name)
+
+    def reset(self, home=None):  # None: the test robot's home (the driver's own is the shipped URDF's)
+        obs = self._robot.reset(self._home if home is None else home)
+        self._deadline = time.monotonic()
+        return obs
+
+    def command(self, target):
+        res = self._robot.command(target)
+        self._deadline = max(self._deadline + self.control_period, time.monotonic())
+        time.sleep(max(0.0, self._deadline - time.monotonic()))
+        return res
+
+
+def _real_driver(tmp_path: Path):
+    def make(render: bool, seed: int) -> RobotInterface:
+        folder = tmp_path / f"driver{len(list(tmp_path.iterdir()))}"
+        folder.mkdir()
+        driver, _ = ready_driver(folder, TEST_HOME)
+        return _Paced(driver, TEST_HOME)
+    return make
+
+
+BACKENDS: list = [
     pytest.param(_fake, id="fake"),
     pytest.param(_pybullet, id="pybullet_robot"),
+    pytest.param("real_driver", id="real_driver"),
 ]
 
 
+def _synchronous_only(robot) -> None:
+    if getattr(robot, "realtime", False):
+        pytest.skip("a wall-clock backend's timestamps and reruns are not exact (module docstring)")
+
+
 @pytest.fixture(params=BACKENDS)
-def make_robot(request):
+def make_robot(request, tmp_path):
     created: list[RobotInterface] = []
+    factory = _real_driver(tmp_path) if request.param == "real_driver" else request.param
 
     def make(render: bool = False, seed: int = 0) -> RobotInterface:
-        robot = request.param(render, seed)
+        robot = factory(render, seed)
         created.append(robot)
         return robot
 
@@ -99,6 +144,7 @@ def test_observation_shapes_dtypes_units(make_robot):
         assert np.all(o.motor >= spec.lower - 1e-6) and np.all(o.motor <= spec.upper + 1e-6)
         assert np.all(np.abs(np.concatenate([o.arm_velocity, o.base_velocity])) <= spec.max_velocity * 1.05)
         assert isinstance(o.timestamp, float)
+    _synchronous_only(robot)
     t0 = robot.observe().timestamp
     for k in range(1, 3):
         robot.command(None)
@@ -200,6 +246,7 @@ def test_no_target_brings_the_robot_to_rest(make_robot):
 def test_same_seed_same_commands_bit_identical(make_robot):
     def rollout(seed: int) -> list[Observation]:
         robot = make_robot(render=True, seed=seed)
+        _synchronous_only(robot)
         obs = [robot.reset()]
         rng = np.random.default_rng(11)
         max_step = limits_from_spec(robot.spec, robot.control_period).max_step
