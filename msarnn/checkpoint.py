@@ -186,7 +186,8 @@ def checkpoint_task(meta: dict) -> str | None:
 
 def checkpoint_control_rate(meta: dict, path: Path | str = "checkpoint") -> tuple[float, str | None]:
     """(control rate [Hz] of the training data, note). A checkpoint from before the rate was recorded
-    gets LEGACY_CONTROL_RATE_HZ and a note saying so (None when the rate is recorded)."""
+    gets LEGACY_CONTROL_RATE_HZ and a note saying so (None when the rate is recorded); the note is
+    kept on the policy (`control_rate_note`) and shown when a robot's rate is refused."""
     rate = meta.get("control_rate_hz")
     if rate is not None:
         return float(rate), None

@@ -32,7 +32,6 @@ for oneDNN's kernel selection.
 from __future__ import annotations
 
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +59,7 @@ class MSARNNPolicy:
         self.task: str | None = None   # the task of the training data, from the checkpoint (None: unknown)
         # the control rate of the training data [Hz]; robot_hal.loop.run_episode refuses a robot at another rate
         self.control_rate_hz: float | None = None
+        self.control_rate_note: str | None = None  # set when the rate is assumed (a checkpoint from before it was recorded)
         self._state = None
         self._origin = None
         self._t = 0
@@ -79,9 +79,7 @@ class MSARNNPolicy:
         policy = cls(ckpt.build_model(device), ckpt.normalizer, device=device, bf16=bf16, checkpoint_path=ckpt.path,
                      fold=fold)
         policy.task = checkpoint_task(ckpt.meta)
-        policy.control_rate_hz, note = checkpoint_control_rate(ckpt.meta, ckpt.path)
-        if note is not None:
-            warnings.warn(note, stacklevel=2)
+        policy.control_rate_hz, policy.control_rate_note = checkpoint_control_rate(ckpt.meta, ckpt.path)
         if warmup:
             policy.warmup()
         return policy

@@ -54,9 +54,10 @@ def check_control_rate(robot: RobotInterface, policy) -> None:
         return
     have = 1.0 / float(robot.control_period)
     if abs(have - float(want)) > 1e-6 * max(have, float(want)):
+        note = getattr(policy, "control_rate_note", None)
         raise ValueError(f"the policy was trained at {float(want):g} Hz but the robot runs at {have:g} Hz "
                          f"(control_period {robot.control_period:g} s): its motion per step would be wrong; "
-                         f"run the robot at {float(want):g} Hz or train at {have:g} Hz")
+                         f"run the robot at {float(want):g} Hz or train at {have:g} Hz" + (f" ({note})" if note else ""))
 
 
 @dataclass

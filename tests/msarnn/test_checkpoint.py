@@ -102,3 +102,12 @@ def test_a_model_with_a_chunk_head_round_trips_and_its_policy_acts_on_the_next_s
     assert a.pred_chunk.shape == (1, 4, 5, 13) and torch.equal(a.pred_chunk, b.pred_chunk)
     policy = MSARNNPolicy.from_checkpoint(path, device="cpu", threads=1)  # loads; acts on R̂_{t+1} as before
     assert policy.config.chunk_horizon == 5
+
+
+def test_the_control_rate_is_recorded_and_an_old_checkpoint_gets_10_hz_with_a_note():
+    from msarnn.checkpoint import LEGACY_CONTROL_RATE_HZ, checkpoint_control_rate
+
+    assert checkpoint_control_rate({"control_rate_hz": 20.0}) == (20.0, None)
+    rate, note = checkpoint_control_rate({"step": 3}, "runs/old/step_3")
+    assert rate == LEGACY_CONTROL_RATE_HZ == 10.0
+    assert "runs/old/step_3" in note and "records no control_rate_hz" in note and "assuming 10 Hz" in note
