@@ -158,7 +158,8 @@ class ReachTask:
         from robot_hal.interface import Observation
 
         m = self.motor_from(G_HOME, OPEN, 0.0, scene["lateral0"])
-        max_step = np.array([0.15] * 7 + [0.004, 0.004] + [0.03, 0.03, 0.05, 0.01])
+        max_step = np.empty(MOTOR_DOF)  # per-step limits of this synthetic robot [rad | m]
+        max_step[ARM], max_step[FINGERS], max_step[BASE_POSE], max_step[LIFT] = 0.15, 0.004, (0.03, 0.03, 0.05), 0.01
         grasped, best = False, np.inf
         policy.reset()
         for t in range(T_EP):

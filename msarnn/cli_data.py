@@ -110,7 +110,7 @@ def _cmd_view(args) -> int:
     check_new_file(out, "--out", args.overwrite)
     ep = load_episode(args.episode)
     if out.suffix == ".mp4":
-        write_mp4(episode_frames(ep), out)
+        write_mp4(episode_frames(ep), out, fps=float(ep.meta["control_rate_hz"]))
     else:
         write_strip(episode_frames(ep, every=args.every), out, every=1)
     flags = {n: bool(v) for n, v in zip(ep.meta["stage_names"], ep.stages[-1])}

@@ -51,7 +51,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from robot_hal.interface import BASE_POSE as BASE, MOTOR_DOF
+from robot_hal.interface import BASE_POSE as BASE, CONTROL_RATE_HZ, MOTOR_DOF
 from robot_hal.odometry import from_start_frame, to_start_frame
 from robot_hal.urdf_spec import load_robot_spec
 from studies.scenario import Scenario, ScenarioError, load_scenario
@@ -104,7 +104,7 @@ def _motor_bounds(margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
 class TaskEnv(gym.Env):
     """One task of the twin as a Gymnasium environment. See the module docstring for the contract."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_RATE_HZ}  # the twin's control rate
 
     def __init__(self, task: str, scenario: str | Path | Scenario | None = None, render_mode: str | None = None,
                  horizon: int | None = None, base_frame: str = "start", render_images: bool = True,

@@ -43,6 +43,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     render = needs_images(policy_ref) or video_path is not None
     with scenario_world(spec, render=render) as world:
         policy = make_policy(policy_ref, world, base)
+        rate_hz = 1.0 / world.robot.control_period  # the video plays at the rate the robot ran
 
         def on_step(t, obs, action, res, flags):
             pos = np.asarray(world.robot.link_pose("r_tcp")[0])
@@ -71,7 +72,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     if video_path is not None and frames:
         from studies.video import write_mp4
 
-        write_mp4(frames, video_path)
+        write_mp4(frames, video_path, fps=rate_hz)
     if trace_path is not None:
         _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
     return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],

@@ -69,8 +69,8 @@ def _atomic_target(path: Path) -> str:
     return tmp
 
 
-def write_mp4(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -> Path:
-    """Write RGB frames as an MP4 (mp4v), atomically."""
+def write_mp4(frames: list[np.ndarray], path: str | Path, fps: float) -> Path:
+    """Write RGB frames as an MP4 (mp4v), atomically; `fps` is the control rate the frames were taken at."""
     path = Path(path)
     if not frames:
         raise ValueError(f"{path}: no frames to write")
