@@ -1,6 +1,6 @@
 """The import floors of the README's architecture picture, checked two ways:
 
-- each module imported alone in a fresh interpreter must not load what its floor forbids
+- a floor's modules imported in a fresh interpreter must not load what the floor forbids
   (sys.modules afterwards), which catches what a module pulls in through others;
 - no import statement in a package's files, at the top or inside a function, names a forbidden
   package (the lazy imports a fresh import would not run).
@@ -69,30 +69,21 @@ def test_no_file_of_a_floor_names_a_package_above_or_beside_it(package):
     assert not bad, "\n".join(bad)
 
 
-def _loaded_after_import(modules: list[str]) -> dict[str, list[str]]:
-    """For each module: the top-level packages in sys.modules after importing it alone in a fresh interpreter."""
+def _loaded_after_import(modules: list[str]) -> list[str]:
+    """The top-level packages in sys.modules after importing `modules` in one fresh interpreter."""
     code = ("import importlib, json, sys\n"
-            "before = set(sys.modules)\n"
-            f"mod = {json.dumps(modules)}[int(sys.argv[1])]\n"
-            "importlib.import_module(mod)\n"
-            "print(json.dumps(sorted({m.split('.')[0] for m in set(sys.modules) - before})))\n")
+            f"for m in {json.dumps(modules)}:\n"
+            "    importlib.import_module(m)\n"
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    procs = {m: subprocess.Popen([sys.executable, "-c", code, str(i)], cwd=ROOT, env=env, text=True,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-             for i, m in enumerate(modules)}
-    out = {}
-    for m, p in procs.items():
-        stdout, stderr = p.communicate(timeout=300)
-        assert p.returncode == 0, f"import {m} failed:\n{stderr}"
-        out[m] = json.loads(stdout.strip().splitlines()[-1])
-    return out
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, text=True, capture_output=True, timeout=600)
+    assert proc.returncode == 0, f"importing {modules} failed:\n{proc.stderr}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
-def test_each_module_imported_alone_loads_nothing_its_floor_forbids(package):
-    modules = _modules(package)
-    loaded = {}
-    for i in range(0, len(modules), 8):  # a few interpreters at a time: the machine may be small
-        loaded.update(_loaded_after_import(modules[i:i + 8]))
-    bad = {m: sorted(set(pkgs) & FORBIDDEN[package]) for m, pkgs in loaded.items() if set(pkgs) & FORBIDDEN[package]}
-    assert not bad, f"modules of {package} that load forbidden packages: {bad}"
+def test_a_floor_imported_alone_loads_nothing_it_must_not(package):
+    """Every module of the package, imported in one fresh interpreter (the AST test above names the
+    file when this fails)."""
+    loaded = set(_loaded_after_import(_modules(package)))
+    assert not loaded & FORBIDDEN[package], f"importing {package} loads {sorted(loaded & FORBIDDEN[package])}"
