@@ -22,6 +22,7 @@ import dataclasses
 import difflib
 import json
 import math
+import numbers
 import types
 import typing
 from pathlib import Path
@@ -101,13 +102,13 @@ def coerce(value: Any, typ, where: str, error: type[Exception]) -> Any:
             raise error(f"{where}: expected true/false, got {value!r}")
         return value
     if typ is int:
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise error(f"{where}: expected an integer, got {value!r}")
         if not -2**63 <= value < 2**63:
             raise error(f"{where}: {value} is out of range; allowed: a 64-bit integer")
-        return value
+        return int(value)
     if typ is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise error(f"{where}: expected a number, got {value!r}")
         if not -1e300 < value < 1e300:  # NaN, inf and integers too large for a float
             raise error(f"{where}: expected a finite number, got {value!r}")
@@ -121,6 +122,8 @@ def coerce(value: Any, typ, where: str, error: type[Exception]) -> Any:
             raise error(f"{where}: {value!r} is not allowed; allowed: {', '.join(map(str, args))}")
         return value
     if origin in (tuple, list):
+        if hasattr(value, "__array__") and not isinstance(value, (str, bytes)):
+            value = list(value)  # a numpy array given in code (TOML gives lists)
         if not isinstance(value, (list, tuple)):
             raise error(f"{where}: expected {type_name(typ)}, got {value!r}")
         if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):

@@ -35,12 +35,14 @@ from __future__ import annotations
 
 import importlib.util
 import math
-from dataclasses import dataclass, fields
+import typing
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from dataio import typed_toml
 from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
 from robot_hal.interface import CONTROL_RATE_HZ, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
@@ -70,44 +72,36 @@ class RenderSettings:
     noise_std:       standard deviation of additive Gaussian pixel noise, uint8 units (0: none)
     """
 
-    renderer: str = "tiny"
+    renderer: str = field(default="tiny", metadata={"choices": ("tiny", "egl")})
     light_direction: tuple[float, float, float] = (0.4, 0.3, 1.0)
-    light_color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    light_distance: float = 3.0
-    ambient: float = 0.6
-    diffuse: float = 0.35
-    specular: float = 0.05
+    light_color: tuple[float, float, float] = field(default=(1.0, 1.0, 1.0), metadata={"ge": 0.0, "le": 1.0})
+    light_distance: float = field(default=3.0, metadata={"gt": 0.0})
+    ambient: float = field(default=0.6, metadata={"ge": 0.0})
+    diffuse: float = field(default=0.35, metadata={"ge": 0.0})
+    specular: float = field(default=0.05, metadata={"ge": 0.0})
     shadow: bool = False
-    noise_std: float = 0.0
+    noise_std: float = field(default=0.0, metadata={"ge": 0.0})
 
     def __post_init__(self) -> None:
-        if self.renderer not in ("tiny", "egl"):
-            raise ValueError(f"RenderSettings.renderer={self.renderer!r}: allowed 'tiny', 'egl'")
-        for key in ("light_direction", "light_color"):
-            v = tuple(float(x) for x in getattr(self, key))
-            if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"RenderSettings.{key}={getattr(self, key)!r}: need 3 finite numbers")
-            object.__setattr__(self, key, v)
+        """Every field parsed by its type hint and checked against its metadata (dataio.typed_toml)."""
+        object.__setattr__(self, "shadow", bool(self.shadow))
+        hints = typing.get_type_hints(type(self))
+        for f in fields(self):
+            where = f"RenderSettings.{f.name}"
+            value = typed_toml.coerce(getattr(self, f.name), hints[f.name], where, ValueError)
+            typed_toml.check_range(value, f.metadata, where, ValueError)
+            object.__setattr__(self, f.name, value)
         if not any(self.light_direction):
             raise ValueError("RenderSettings.light_direction must not be the zero vector")
-        if not all(0.0 <= c <= 1.0 for c in self.light_color):
-            raise ValueError(f"RenderSettings.light_color={self.light_color}: each channel in [0, 1]")
-        for key in ("light_distance", "ambient", "diffuse", "specular", "noise_std"):
-            value = float(getattr(self, key))
-            if not (math.isfinite(value) and value >= 0.0) or (key == "light_distance" and value == 0.0):
-                raise ValueError(f"RenderSettings.{key}={getattr(self, key)!r}: must be a finite number >= 0"
-                                 + (" and > 0" if key == "light_distance" else ""))
-            object.__setattr__(self, key, value)
-        object.__setattr__(self, "shadow", bool(self.shadow))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "RenderSettings":
-        """Build from a TOML table; unknown keys raise ValueError naming `source`, the key and the allowed keys."""
-        allowed = [f.name for f in fields(cls)]
-        for key in data:
-            if key not in allowed:
-                raise ValueError(f"{source}: unknown render setting {key!r}; allowed {allowed}")
-        return cls(**data)
+        """Build from a TOML table; an unknown key or a bad value raises ValueError naming `source` and the key."""
+        typed_toml.check_keys(data, [f.name for f in fields(cls)], source, ValueError, what="render settings")
+        try:
+            return cls(**data)
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from None
 
 
 def load_egl_renderer(client: bullet_client.BulletClient) -> int:

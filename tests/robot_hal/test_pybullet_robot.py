@@ -226,8 +226,10 @@ def test_render_settings_are_validated():
         RenderSettings(ambient=-0.1)
     with pytest.raises(ValueError, match="light_color"):
         RenderSettings(light_color=(2.0, 1.0, 1.0))
-    with pytest.raises(ValueError, match=r"scene\.toml: unknown render setting 'glow'; allowed \['renderer'"):
+    with pytest.raises(ValueError, match=r"scene\.toml: unknown key 'glow'; allowed render settings: \['renderer'"):
         RenderSettings.from_dict({"glow": 1.0}, source="scene.toml")
+    with pytest.raises(ValueError, match=r"scene\.toml: RenderSettings\.ambient: expected a finite number"):
+        RenderSettings.from_dict({"ambient": float("inf")}, source="scene.toml")
     assert RenderSettings.from_dict({"shadow": True, "light_direction": [0, 0, 1]}).light_direction == (0.0, 0.0, 1.0)
 
 
