@@ -170,22 +170,26 @@ def test_observations_own_their_memory(make_robot):
 
 def test_ramped_target_is_tracked_never_faster_than_max_velocity(make_robot):
     robot = make_robot()
-    home = robot.reset().motor
+    first = robot.reset()
+    home = first.motor
     goal = home + _offsets(robot, home)
-    motors = [home]
+    seen = [first]
     for target in _ramp(robot, home, goal):
         res = robot.command(target)
         assert not res.refused and not res.clipped.any(), res.reasons
-        motors.append(robot.observe().motor)
+        seen.append(robot.observe())
     for _ in range(10):  # keep sending the goal while the servo settles
         robot.command(goal)
-        motors.append(robot.observe().motor)
+        seen.append(robot.observe())
+    motors = np.array([o.motor for o in seen])
     final = motors[-1]
     err = np.abs(final - goal)
     tol = 0.1 * np.abs(goal - home) + 1e-4
     assert np.all(err <= tol), f"tracking error {err} above {tol} at DoF {np.flatnonzero(err > tol).tolist()}"
-    step = np.abs(np.diff(np.array(motors), axis=0))
-    limit = robot.spec.max_velocity * robot.control_period
+    step = np.abs(np.diff(motors, axis=0))
+    # the time between observations: one control period on a synchronous backend, the wall clock's on hardware
+    dt = np.maximum(np.diff([o.timestamp for o in seen]), robot.control_period)[:, None]
+    limit = robot.spec.max_velocity * dt
     assert np.all(step <= limit * 1.1 + 1e-4), f"moved faster than max_velocity at DoF {np.flatnonzero((step > limit * 1.1 + 1e-4).any(axis=0)).tolist()}"
 
 
