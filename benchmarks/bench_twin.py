@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
+from robot_hal.interface import ARM, BASE_X
 from robot_hal.pybullet_robot import PyBulletRobot, RenderSettings
 from robot_hal.urdf_spec import HOME_POSE
 
 START = HOME_POSE.copy()
-START[9] = -0.5  # the robot starts 0.5 m behind its working pose
+START[BASE_X] = -0.5  # the robot starts 0.5 m behind its working pose
 TABLE = Path(__file__).resolve().parents[1] / "urdf" / "objects" / "table.urdf"
 
 
@@ -54,8 +55,8 @@ def wiggle(k: int) -> np.ndarray:
     """A smooth 13-D target sequence: arm joints on a 0.5 Hz sine, the base driving 0.5 m forward
     to the table (paper, section IV) over the first 10 s and back every 30 s."""
     t = START.copy()
-    t[:7] += 0.2 * np.sin(2 * np.pi * 0.5 * 0.1 * k)
-    t[9] += 0.5 * min(k % 300, 300 - k % 300, 100) / 100
+    t[ARM] += 0.2 * np.sin(2 * np.pi * 0.5 * 0.1 * k)
+    t[BASE_X] += 0.5 * min(k % 300, 300 - k % 300, 100) / 100
     return t
 
 
@@ -98,9 +99,9 @@ def main(argv: list[str] | None = None) -> None:
 
         arm = ArmKinematics()
         rng = np.random.default_rng(0)
-        goals = [arm.fk(np.clip(HOME_POSE[:7] + rng.uniform(-0.3, 0.3, 7), arm.lower, arm.upper)) for _ in range(n)]
+        goals = [arm.fk(np.clip(HOME_POSE[ARM] + rng.uniform(-0.3, 0.3, 7), arm.lower, arm.upper)) for _ in range(n)]
         it = iter(goals)
-        print(f"IK (pose, warm start at home):                  {median_ms(lambda: arm.ik(next(it), HOME_POSE[:7]), n):7.2f} ms")
+        print(f"IK (pose, warm start at home):                  {median_ms(lambda: arm.ik(next(it), HOME_POSE[ARM]), n):7.2f} ms")
     except ImportError as e:  # torch / pytorch-kinematics missing
         print(f"IK: not available ({e})")
 

@@ -4,7 +4,7 @@
     T = arm.fk(q7)                                # (4, 4) float64 pose of r_tcp in the torso_link frame
     J = arm.jacobian(q7)                          # (6, 7): rows vx vy vz wx wy wz, in the torso_link frame
     goal = arm.world_to_chain(T_world, motor13)   # a world-frame target in the chain base frame
-    q7, ok, pos_err, rot_err = arm.ik(goal, q_init=motor13[:7])
+    q7, ok, pos_err, rot_err = arm.ik(goal, q_init=motor13[ARM])
 
 Frames: the chain base is `base_link` (default torso_link); `chain_base_in_world(motor)` gives its
 world pose from the 13-D motor vector (base x, y, yaw and torso lift, motor indices 9..12; the
