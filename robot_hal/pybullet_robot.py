@@ -19,7 +19,7 @@ The base is driven through the virtual joints base_x, base_y, base_yaw of the fi
 Cameras: both eyes render from the URDF optical frames `cam_left_optical` / `cam_right_optical`
 (z forward, x right, y down), pinhole, horizontal field of view CAMERA_HFOV_DEG (ZED-like), clip
 planes CAMERA_NEAR..CAMERA_FAR m. Images are (H, W, 3) uint8 RGB, rows top to bottom, H×W =
-`image_size` (128×256 by default). With `render=False` nothing is rendered and both images are
+`image_size` (default: the camera size in the URDF, `spec.camera_height` × `spec.camera_width`). With `render=False` nothing is rendered and both images are
 zeros of that shape (fast physics-only rollouts). Lighting and pixel noise come from
 `RenderSettings`; every lighting argument is passed on every getCameraImage call (TinyRenderer
 keeps them between calls otherwise). The EGL renderer ignores light colour, the ambient/diffuse/
@@ -35,14 +35,16 @@ from __future__ import annotations
 
 import importlib.util
 import math
-from dataclasses import dataclass, fields
+import typing
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from dataio import typed_toml
 from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
-from robot_hal.interface import ARM_DOF, MOTOR_DOF, CommandResult, Observation, RobotInterface
+from robot_hal.interface import CONTROL_RATE_HZ, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
 from robot_hal.servo import RuckigServo, Setpoint
 from robot_hal.urdf_spec import DEFAULT_URDF, HOME_POSE, MOTOR_NAMES, load_robot_spec
@@ -70,44 +72,36 @@ class RenderSettings:
     noise_std:       standard deviation of additive Gaussian pixel noise, uint8 units (0: none)
     """
 
-    renderer: str = "tiny"
+    renderer: str = field(default="tiny", metadata={"choices": ("tiny", "egl")})
     light_direction: tuple[float, float, float] = (0.4, 0.3, 1.0)
-    light_color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    light_distance: float = 3.0
-    ambient: float = 0.6
-    diffuse: float = 0.35
-    specular: float = 0.05
+    light_color: tuple[float, float, float] = field(default=(1.0, 1.0, 1.0), metadata={"ge": 0.0, "le": 1.0})
+    light_distance: float = field(default=3.0, metadata={"gt": 0.0})
+    ambient: float = field(default=0.6, metadata={"ge": 0.0})
+    diffuse: float = field(default=0.35, metadata={"ge": 0.0})
+    specular: float = field(default=0.05, metadata={"ge": 0.0})
     shadow: bool = False
-    noise_std: float = 0.0
+    noise_std: float = field(default=0.0, metadata={"ge": 0.0})
 
     def __post_init__(self) -> None:
-        if self.renderer not in ("tiny", "egl"):
-            raise ValueError(f"RenderSettings.renderer={self.renderer!r}: allowed 'tiny', 'egl'")
-        for key in ("light_direction", "light_color"):
-            v = tuple(float(x) for x in getattr(self, key))
-            if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"RenderSettings.{key}={getattr(self, key)!r}: need 3 finite numbers")
-            object.__setattr__(self, key, v)
+        """Every field parsed by its type hint and checked against its metadata (dataio.typed_toml)."""
+        object.__setattr__(self, "shadow", bool(self.shadow))
+        hints = typing.get_type_hints(type(self))
+        for f in fields(self):
+            where = f"RenderSettings.{f.name}"
+            value = typed_toml.coerce(getattr(self, f.name), hints[f.name], where, ValueError)
+            typed_toml.check_range(value, f.metadata, where, ValueError)
+            object.__setattr__(self, f.name, value)
         if not any(self.light_direction):
             raise ValueError("RenderSettings.light_direction must not be the zero vector")
-        if not all(0.0 <= c <= 1.0 for c in self.light_color):
-            raise ValueError(f"RenderSettings.light_color={self.light_color}: each channel in [0, 1]")
-        for key in ("light_distance", "ambient", "diffuse", "specular", "noise_std"):
-            value = float(getattr(self, key))
-            if not (math.isfinite(value) and value >= 0.0) or (key == "light_distance" and value == 0.0):
-                raise ValueError(f"RenderSettings.{key}={getattr(self, key)!r}: must be a finite number >= 0"
-                                 + (" and > 0" if key == "light_distance" else ""))
-            object.__setattr__(self, key, value)
-        object.__setattr__(self, "shadow", bool(self.shadow))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "RenderSettings":
-        """Build from a TOML table; unknown keys raise ValueError naming `source`, the key and the allowed keys."""
-        allowed = [f.name for f in fields(cls)]
-        for key in data:
-            if key not in allowed:
-                raise ValueError(f"{source}: unknown render setting {key!r}; allowed {allowed}")
-        return cls(**data)
+        """Build from a TOML table; an unknown key or a bad value raises ValueError naming `source` and the key."""
+        typed_toml.check_keys(data, [f.name for f in fields(cls)], source, ValueError, what="render settings")
+        try:
+            return cls(**data)
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from None
 
 
 def load_egl_renderer(client: bullet_client.BulletClient) -> int:
@@ -129,20 +123,20 @@ class PyBulletRobot(RobotInterface):
         urdf_path: str | Path = DEFAULT_URDF,
         client: bullet_client.BulletClient | None = None,
         gui: bool = False,
-        control_rate_hz: float = 10.0,
+        control_rate_hz: float = CONTROL_RATE_HZ,
         servo_rate_hz: float = 240.0,
         render: bool = True,
-        image_size: tuple[int, int] = (128, 256),
+        image_size: tuple[int, int] | None = None,
         render_settings: RenderSettings | None = None,
     ) -> None:
         if not (math.isfinite(control_rate_hz) and control_rate_hz > 0):
             raise ValueError(f"control_rate_hz must be > 0, got {control_rate_hz!r}")
-        h, w = (int(x) for x in image_size)
+        self.spec = load_robot_spec(urdf_path)
+        h, w = (int(x) for x in (image_size or (self.spec.camera_height, self.spec.camera_width)))
         if h < 1 or w < 1:
             raise ValueError(f"image_size must be (H, W) with H, W >= 1, got {image_size!r}")
         self.image_size = (h, w)
         self.render = bool(render)
-        self.spec = load_robot_spec(urdf_path)
         self.control_period = 1.0 / float(control_rate_hz)
         self.servo = RuckigServo(self.spec, servo_rate_hz, self.control_period)
         self.servo_period = 1.0 / float(servo_rate_hz)
@@ -221,12 +215,7 @@ class PyBulletRobot(RobotInterface):
         pos = np.array([s[0] for s in states], dtype=np.float64)
         vel = np.array([s[1] for s in states], dtype=np.float64)
         left, right = self.render_stereo()
-        return Observation(
-            left=left, right=right,
-            arm_position=pos[:ARM_DOF].copy(), arm_velocity=vel[:ARM_DOF].copy(),
-            base=pos[ARM_DOF:].copy(), base_velocity=vel[ARM_DOF:].copy(),
-            timestamp=self.sim_time,
-        )
+        return Observation.from_motor(left, right, pos, vel, timestamp=self.sim_time)
 
     def command(self, target: np.ndarray | None) -> CommandResult:
         self._check_open()

@@ -20,20 +20,19 @@ from typing import Any
 import numpy as np
 
 from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet without its start-up lines
-from robot_hal.interface import Observation
+from robot_hal.interface import CONTROL_RATE_HZ, Observation
 from robot_hal.pybullet_robot import PyBulletRobot
 from sim.tasks import TASK_REGISTRY, TableFrame, TaskConfig
 
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 OBJECT_DIR = URDF_DIR / "objects"
 SERVO_RATE_HZ = 240.0
-CONTROL_RATE_HZ = 10.0
 
 
 @dataclass(frozen=True)
 class WorldConfig:
     """task: a name in sim.tasks.TASK_REGISTRY; seed: drives every random draw of the episode;
-    visual: an episode's concrete visual conditions (sim.scenario.EpisodeSpec) or None for nominal;
+    visual: an episode's concrete visual conditions (studies.scenario.EpisodeSpec) or None for nominal;
     render: False skips camera rendering (images are zeros) for fast physics-only runs."""
 
     task: str

@@ -48,10 +48,8 @@ from typing import ClassVar
 import numpy as np
 import pybullet
 
-from sim.experts import (
-    CartesianMove, ExpertContext, GripperMove, Hold, JointMove, PhaseExpert, grasp_rotation, pose, translated,
-    with_base, with_fingers,
-)
+from sim.experts import ExpertContext, grasp_rotation, pose, translated, with_base, with_fingers
+from sim.phases import CartesianMove, GripperMove, Hold, JointMove, PhaseExpert
 from sim.tasks.base import Task, register
 
 OBJECT_DIR = Path(__file__).resolve().parents[2] / "urdf" / "objects"
@@ -235,6 +233,7 @@ def cloth_nodes(client, cloth_id: int) -> np.ndarray:
 class RetrieveClothing(Task):
     name = "retrieve_clothing"
     stage_names = ("grasp", "take")
+    latched_stages = ("grasp",)
     target_body_attr = "basket_id"
     needs_deformable_world: ClassVar[bool] = True
 

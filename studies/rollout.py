@@ -1,0 +1,125 @@
+"""Closed-loop evaluation episodes: a scenario episode × a policy → one record (and optionally a video).
+
+    spec = load_scenario("scenarios/take_kettle/low_light.toml").episode(4)
+    rec = run_scenario_episode(spec, policy_ref="expert", policy_name="expert", video_path=None)
+    # rec: {"task", "condition", "policy", "episode", "seed", "stages": {name: bool}, "success",
+    #       "movement_distance_m", "tcp_distance_m", "latency_ms": {...}, "refused", "clipped", ...}
+
+The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
+`sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
+A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path of
+any registered policy kind (`studies.policies`; one CPU thread, loaded once per process).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from studies.policies import make_policy, needs_images
+from studies.scenario import EpisodeSpec
+
+TRACE_KEYS = ("points_left", "points_right", "h_motor")
+
+
+def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | None = None,
+                         video_path: str | Path | None = None, base: Path | None = None,
+                         trace_path: str | Path | None = None) -> dict:
+    """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md).
+
+    `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
+    target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
+    (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
+    from sim.episode import run_task_episode, scenario_world
+
+    t0 = time.perf_counter()
+    frames: list[np.ndarray] = []
+    trace: dict[str, list] = {"motor": [], "target": [], "stages": [], **{k: [] for k in TRACE_KEYS}}
+    tcp_path = [0.0]
+    last_tcp: list = [None]
+
+    # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
+    render = needs_images(policy_ref) or video_path is not None
+    with scenario_world(spec, render=render) as world:
+        policy = make_policy(policy_ref, world, base)
+        rate_hz = 1.0 / world.robot.control_period  # the video plays at the rate the robot ran
+
+        def on_step(t, obs, action, res, flags):
+            pos = np.asarray(world.robot.link_pose("r_tcp")[0])
+            if last_tcp[0] is not None:
+                tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
+            last_tcp[0] = pos
+            if trace_path is not None:
+                info = action.info or {}
+                trace["motor"].append(np.asarray(obs.motor, dtype=np.float32))
+                trace["target"].append(np.asarray(action.target, dtype=np.float32))
+                trace["stages"].append(np.asarray(flags, dtype=bool))
+                for k in TRACE_KEYS:
+                    if info.get(k) is not None:
+                        trace[k].append(np.asarray(info[k], dtype=np.float32))
+            if video_path is not None:
+                from studies.video import compose_frame
+
+                info = action.info or {}
+                frames.append(compose_frame(
+                    obs.left, obs.right, dict(zip(world.task.stage_names, map(bool, flags))), step=t,
+                    points={"left": info.get("points_left"), "right": info.get("points_right")},
+                    predicted={"left": info.get("pred_points_left"), "right": info.get("pred_points_right")},
+                    title=f"{spec.task} {spec.label} {policy_name or policy_ref}"))
+
+        ep = run_task_episode(world, policy, spec.horizon, on_step=on_step)
+    if video_path is not None and frames:
+        from studies.video import write_mp4
+
+        write_mp4(frames, video_path, fps=rate_hz)
+    if trace_path is not None:
+        _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
+    return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
+                          time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
+                          trace=str(trace_path) if trace_path is not None else None)
+
+
+def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, stages: dict[str, bool], success: bool,
+                   log, tcp_distance_m: float, duration_s: float, video: str | None = None,
+                   trace: str | None = None) -> dict:
+    """The episode record (docs/scenarios.md) from one episode's outcome and its robot_hal.loop.EpisodeLog;
+    the in-process runner and the networked one (studies.remote_eval) both write it."""
+    lat = log.latency * 1e3
+    return {
+        "task": spec.task,
+        "condition": spec.scenario,
+        "label": spec.label,
+        "policy": policy_name or policy_ref,
+        "policy_ref": policy_ref,
+        "episode": spec.episode,
+        "seed": spec.seed,
+        "start_distance": spec.start_distance,
+        "lateral_offset": spec.lateral_offset,
+        "start_kind": spec.start_kind,
+        "placement": spec.placement,
+        "placement_kind": spec.placement_kind,
+        "horizon": spec.horizon,
+        "stages": dict(stages),
+        "success": bool(success),
+        "movement_distance_m": round(log.base_distance, 5),
+        "arm_distance_rad": round(log.arm_distance, 5),
+        "tcp_distance_m": round(tcp_distance_m, 5),
+        "latency_ms": {"mean": float(lat.mean()), "std": float(lat.std(ddof=1)) if len(lat) > 1 else 0.0,
+                       "n": int(len(lat)), "p50": float(np.median(lat)), "max": float(lat.max())},
+        "latency_ms_mean": float(lat.mean()),
+        "refused": log.n_refused,
+        "clipped": log.n_clipped,
+        "duration_s": round(duration_s, 3),
+        "video": video,
+        "trace": trace,
+    }
+
+
+def _write_trace(path: str | Path, arrays: dict[str, np.ndarray], spec: EpisodeSpec) -> None:
+    """Atomic .npz write (a killed sweep never leaves a half file that a resume would trust)."""
+    from dataio.atomic import atomic_file
+
+    with atomic_file(path) as f:
+        np.savez_compressed(f, lateral_offset=np.float64(spec.lateral_offset),
+                            start_distance=np.float64(spec.start_distance), **arrays)
