@@ -62,6 +62,8 @@ def _cmd_collect(args) -> int:
 
 
 def add_dagger(sub) -> None:
+    from sim.tasks import TASK_NAMES
+
     p = _sub(sub, "dagger", "one DAgger round in the twin: the learner drives, the expert takes over and relabels "
              "(aggregate dataset = demonstrations + relabelled episodes; resumable)",
              "msarnn dagger --task take_kettle --policy runs/take_kettle-msa --demos data/take_kettle "
