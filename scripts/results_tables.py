@@ -4,6 +4,7 @@
     .venv/bin/python scripts/results_tables.py --table3 runs/table3 --distance runs/distance --ablations runs/ablations
     .venv/bin/python scripts/results_tables.py --look runs/look/*.json          # `msarnn look --out` reports
     .venv/bin/python scripts/results_tables.py --curve runs/curve              # success against training time
+    .venv/bin/python scripts/results_tables.py --validation runs/val-a runs/val-b   # one checkpoint per folder
 
 Every cell is k/n, rate and the 99% Wilson interval of the final stage (stage 1 beside it where the
 paper's Table II gives it), computed by `studies.report.summarize` from the episodes.jsonl records.
@@ -31,8 +32,10 @@ def pooled(stats: list[StageStat]) -> str:
     return cell(StageStat("pooled", k, n, k / n, lo, hi))
 
 
-def rows_of(run: Path) -> dict:
-    return {(r.task, r.condition, r.policy): r for r in summarize(load_episodes(run))}
+def rows_of(run: Path | list[Path]) -> dict:
+    """(task, condition, policy) -> summary row, over one sweep folder or several (e.g. one per task)."""
+    runs = run if isinstance(run, list) else [run]
+    return {(r.task, r.condition, r.policy): r for one in runs for r in summarize(load_episodes(one))}
 
 
 def table3(run: Path, policy: str) -> list[str]:
@@ -96,8 +99,8 @@ def ablation_table(run: Path, tasks: list[str], policies: list[str]) -> list[str
                 continue
             out.append(f"| {t} | {c} | " + " | ".join(cell(rows[(t, c, p)].final) if (t, c, p) in rows else "–"
                                                         for p in policies) + " |")
-    for label, sel in (("nominal, both tasks", lambda c: c == "nominal"),
-                       ("every condition, both tasks", lambda c: True)):
+    for label, sel in (("nominal, all tasks", lambda c: c == "nominal"),
+                       ("every condition, all tasks", lambda c: True)):
         out.append(f"| **pooled** | {label} | " + " | ".join(
             pooled([rows[(t, c, p)].final for t in tasks for c in conds if sel(c) and (t, c, p) in rows])
             for p in policies) + " |")
@@ -153,18 +156,31 @@ def curve_table(run: Path) -> list[str]:
     return out
 
 
+def validation_table(runs: list[Path]) -> list[str]:
+    """One row per evaluation folder (one checkpoint each, e.g. `msarnn eval --scenario .../validation.toml`)."""
+    out = ["| evaluation folder | policy | condition | final stage (k/n, 99% CI) |", "|---|---|---|---|"]
+    for run in runs:
+        for (task, cond, pol), r in sorted(rows_of(run).items()):
+            out.append(f"| `{run.as_posix()}` | {pol} | {task} {cond} | {cell(r.final)} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--table3", type=Path)
     ap.add_argument("--distance", type=Path)
-    ap.add_argument("--ablations", type=Path)
+    ap.add_argument("--ablations", type=Path, nargs="+", help="ablation sweep folders (one or one per task)")
     ap.add_argument("--look", type=Path, nargs="+")
     ap.add_argument("--curve", type=Path)
+    ap.add_argument("--validation", type=Path, nargs="+", help="evaluation folders of one checkpoint each")
     ap.add_argument("--policy", default="msa")
     args = ap.parse_args()
     if args.look:
         print("### Does it look (`msarnn look`)\n")
         print("\n".join(look_table(args.look)))
+    if args.validation:
+        print("\n### Validation episodes\n")
+        print("\n".join(validation_table(args.validation)))
     if args.curve:
         print("\n### Learning curve\n")
         print("\n".join(curve_table(args.curve)))
