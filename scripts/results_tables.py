@@ -158,10 +158,18 @@ def curve_table(run: Path) -> list[str]:
 
 def validation_table(runs: list[Path]) -> list[str]:
     """One row per evaluation folder (one checkpoint each, e.g. `msarnn eval --scenario .../validation.toml`)."""
-    out = ["| evaluation folder | policy | condition | final stage (k/n, 99% CI) |", "|---|---|---|---|"]
+    import json
+    import statistics
+
+    out = ["| evaluation folder | policy | condition | final stage (k/n, 99% CI) | closest approach of the failures (median cm) |",
+           "|---|---|---|---|---|"]
     for run in runs:
+        records = [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines() if line.strip()]
         for (task, cond, pol), r in sorted(rows_of(run).items()):
-            out.append(f"| `{run.as_posix()}` | {pol} | {task} {cond} | {cell(r.final)} |")
+            miss = [e["closest_keypoint_m"] for e in records if e.get("policy") == pol and e.get("condition") == cond
+                    and not e["success"] and e.get("closest_keypoint_m") is not None]
+            closest = f"{100 * statistics.median(miss):.1f} ({len(miss)} failures)" if miss else "–"
+            out.append(f"| `{run.as_posix()}` | {pol} | {task} {cond} | {cell(r.final)} | {closest} |")
     return out
 
 

@@ -38,6 +38,7 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     trace: dict[str, list] = {"motor": [], "target": [], "stages": [], **{k: [] for k in TRACE_KEYS}}
     tcp_path = [0.0]
     last_tcp: list = [None]
+    closest = [float("inf")]  # nearest approach of the TCP to the task's keypoints (what the expert acts on)
 
     # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
     render = needs_images(policy_ref) or video_path is not None
@@ -50,6 +51,9 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
             if last_tcp[0] is not None:
                 tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
             last_tcp[0] = pos
+            keypoints = world.task.keypoints()
+            if len(keypoints):
+                closest[0] = min(closest[0], float(np.linalg.norm(keypoints - pos, axis=1).min()))
             if trace_path is not None:
                 info = action.info or {}
                 trace["motor"].append(np.asarray(obs.motor, dtype=np.float32))
@@ -77,14 +81,16 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
         _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
     return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
                           time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
-                          trace=str(trace_path) if trace_path is not None else None)
+                          trace=str(trace_path) if trace_path is not None else None,
+                          closest_keypoint_m=closest[0] if np.isfinite(closest[0]) else None)
 
 
 def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, stages: dict[str, bool], success: bool,
                    log, tcp_distance_m: float, duration_s: float, video: str | None = None,
-                   trace: str | None = None) -> dict:
+                   trace: str | None = None, closest_keypoint_m: float | None = None) -> dict:
     """The episode record (docs/scenarios.md) from one episode's outcome and its robot_hal.loop.EpisodeLog;
-    the in-process runner and the networked one (studies.remote_eval) both write it."""
+    the in-process runner and the networked one (studies.remote_eval) both write it. `closest_keypoint_m`:
+    the TCP's nearest approach to the task's keypoints over the episode (twin-only; None without them)."""
     lat = log.latency * 1e3
     return {
         "task": spec.task,
@@ -105,6 +111,7 @@ def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, 
         "movement_distance_m": round(log.base_distance, 5),
         "arm_distance_rad": round(log.arm_distance, 5),
         "tcp_distance_m": round(tcp_distance_m, 5),
+        "closest_keypoint_m": None if closest_keypoint_m is None else round(closest_keypoint_m, 5),
         "latency_ms": {"mean": float(lat.mean()), "std": float(lat.std(ddof=1)) if len(lat) > 1 else 0.0,
                        "n": int(len(lat)), "p50": float(np.median(lat)), "max": float(lat.max())},
         "latency_ms_mean": float(lat.mean()),

@@ -36,3 +36,12 @@ def test_the_expert_trace_has_no_model_state_and_a_checkpoint_of_another_task_is
     assert rec["video"] is None
     with pytest.raises(ValueError, match="trained on task 'take_kettle'"):
         run_scenario_episode(_spec("place_coffee", horizon=2), str(CKPT), "msa")
+
+
+@pytest.mark.slow
+def test_the_record_says_how_close_the_gripper_came_to_what_the_expert_acts_on():
+    """closest_keypoint_m: the expert's full episode reaches the kettle handle; its first steps do not."""
+    full = run_scenario_episode(_spec(horizon=150), "expert", "expert")
+    start = run_scenario_episode(_spec(horizon=3), "expert", "expert")
+    assert full["success"] and full["closest_keypoint_m"] < 0.03
+    assert start["closest_keypoint_m"] > 0.2
