@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_baselines_latency.py --task open_microwave --steps 300
     .venv/bin/python benchmarks/bench_baselines_latency.py --json out.json
 
-Each policy is loaded from checkpoints/<task>/<variant> through the registry (msarnn.policies, the
+Each policy is loaded from checkpoints/<task>/<variant> through the registry (studies.policies, the
 runner's path) and stepped through the recorded observations of one demonstration (128×256 stereo
 images and motor vectors from data/v2/<task>), episode after episode with reset() between them, as
 in closed loop. Policies take turns step by step (round robin), so machine load hits all of them
@@ -29,9 +29,9 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from msarnn.policies import load_policy  # noqa: E402
+from studies.policies import load_policy  # noqa: E402
 from robot_hal.interface import Observation  # noqa: E402
-from sim.dataset import list_episodes, load_episode  # noqa: E402
+from dataio.dataset import list_episodes, load_episode  # noqa: E402
 
 VARIANTS = ("msa", "act", "act_ap", "dp")
 
@@ -69,7 +69,7 @@ def main() -> int:
                                                               Path("/work/main/data/v2") / args.task) if p.is_dir())
     obs = recorded_observations(data)
     root = args.root or ROOT / "checkpoints" / args.task
-    policies = {v: load_policy(root / v) for v in args.variants.split(",")}
+    policies = {v: load_policy(str(root / v)) for v in args.variants.split(",")}
     times: dict[str, list[float]] = {v: [] for v in policies}
     queries: dict[str, list[float]] = {v: [] for v in policies}
     for p in policies.values():

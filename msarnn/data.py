@@ -51,7 +51,7 @@ import torch.nn.functional as F
 
 from msarnn.config import DataConfig
 from msarnn.preprocess import resize_images  # noqa: F401  (torch-free home; re-exported)
-from sim.dataset import DatasetError, list_episodes, load_episode
+from dataio.dataset import DatasetError, list_episodes, load_episode
 
 STD_FLOOR = 1e-3
 
@@ -118,7 +118,7 @@ class EpisodeData:
     """All episodes, resized. images[e]: (T_e, 2, 3, H, W) uint8 torch (eye 0 left, 1 right); motor[e]: (T_e, D) float32;
     keypoints[e]: (T_e, 2, K, 2) float32 image positions of the task's keypoints (twin-only; NaN where unknown),
     or None when the dataset has none. label_from[e]: the first step whose R_t is a target (episode
-    metadata `label_from`, written by sim.dagger: before it the learner acted, so those steps are
+    metadata `label_from`, written by studies.dagger: before it the learner acted, so those steps are
     inputs only); 0 for demonstrations."""
 
     images: list[torch.Tensor]
@@ -146,7 +146,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
                   log: Callable[[str], None] | None = None, min_length: int = 3) -> EpisodeData:
     """Load every episode_*.npz in `data_dir`, resize its images once (INTER_AREA). A LeRobot v3.0
     folder (meta/info.json) is read by msarnn.data_lerobot instead."""
-    from sim.lerobot_format import is_lerobot_dataset
+    from dataio.lerobot_format import is_lerobot_dataset
 
     if is_lerobot_dataset(data_dir):
         from msarnn.data_lerobot import load_lerobot_episodes

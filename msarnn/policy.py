@@ -37,10 +37,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from msarnn.checkpoint import CheckpointError, load_checkpoint
+from msarnn.checkpoint import CheckpointError, checkpoint_control_rate, checkpoint_task, load_checkpoint
 from msarnn.config import VARIANTS
 from msarnn.data import BASE, MotorNormalizer, from_start_frame, resize_images, to_model_images, to_start_frame
 from msarnn.model import MSARNN
+from robot_hal.interface import MOTOR_DOF, Observation
 from robot_hal.loop import PolicyAction
 
 
@@ -57,6 +58,9 @@ class MSARNNPolicy:
         self.checkpoint_path = checkpoint_path
         self.config = model.config
         self.task: str | None = None   # the task of the training data, from the checkpoint (None: unknown)
+        # the control rate of the training data [Hz]; robot_hal.loop.run_episode refuses a robot at another rate
+        self.control_rate_hz: float | None = None
+        self.control_rate_note: str | None = None  # set when the rate is assumed (a checkpoint from before it was recorded)
         self._state = None
         self._origin = None
         self._t = 0
@@ -73,13 +77,14 @@ class MSARNNPolicy:
         ckpt = load_checkpoint(path, expect_variant=expect_variant)
         if ckpt.model_config.variant not in VARIANTS:
             raise CheckpointError(f"{ckpt.path}: variant {ckpt.model_config.variant!r} is a baseline, not MSARNN; "
-                                  f"load it with msarnn.policies.load_policy (MSARNN-only tools such as "
+                                  f"load it with studies.policies.load_policy (MSARNN-only tools such as "
                                   f"`msarnn look` and `msarnn export` do not apply to it)")
         if bf16 is None:
             bf16 = bool(((ckpt.meta.get("train_config") or {}).get("run") or {}).get("bf16", False))
         policy = cls(ckpt.build_model(device), ckpt.normalizer, device=device, bf16=bf16, checkpoint_path=ckpt.path,
                      fold=fold)
-        policy.task = ckpt.meta.get("task") or (ckpt.meta.get("data") or {}).get("task")
+        policy.task = checkpoint_task(ckpt.meta)
+        policy.control_rate_hz, policy.control_rate_note = checkpoint_control_rate(ckpt.meta, ckpt.path)
         if warmup:
             policy.warmup()
         return policy
@@ -93,16 +98,18 @@ class MSARNNPolicy:
         self._origin = None   # (3,) world base pose at the episode's first step (base_frame "start")
         self._t = 0
 
-    def warmup(self, height: int = 128, width: int = 256) -> None:
-        """One step on a blank camera-size image pair, then reset (absorbs first-call overheads)."""
-        from robot_hal.interface import Observation
+    def warmup(self, height: int | None = None, width: int | None = None) -> None:
+        """One step on a blank camera-size image pair (the URDF's camera size unless given), then reset
+        (absorbs first-call overheads)."""
+        if height is None or width is None:
+            from robot_hal.urdf_spec import load_robot_spec
 
+            spec = load_robot_spec()
+            height, width = spec.camera_height, spec.camera_width
         img = np.zeros((height, width, 3), np.uint8)
-        z9, z4 = np.zeros(9), np.zeros(4)
         d = self.config.motor_dim
-        motor = self.normalizer.mean.astype(np.float64)
-        obs = Observation(left=img, right=img, arm_position=motor[:9] if d == 13 else z9, arm_velocity=z9,
-                          base=motor[9:] if d == 13 else z4, base_velocity=z4, timestamp=0.0)
+        motor = self.normalizer.mean.astype(np.float64) if d == MOTOR_DOF else np.zeros(MOTOR_DOF)
+        obs = Observation.from_motor(img, img, motor)
         self.step(obs)
         self.reset()
 

@@ -17,8 +17,8 @@ One concept per module:
 
 Written natively in torch from the published descriptions (ACT: Zhao et al. 2023 and LeRobot's
 defaults; DP: Chi et al. 2023), no pretrained weights. Sizes reduced for this CPU are listed in
-config.py and in every model card. The policies register in msarnn.policies, so `msarnn eval` /
-`sweep` load them from a checkpoint path like MSARNN.
+config.py and in every model card. They are a policy kind of the runner's registry (studies.policies, via
+msarnn/baselines/policy_kind.py), so `msarnn eval` / `sweep` load them from a checkpoint path like MSARNN.
 """
 
 BASELINE_VARIANTS = ("act", "act_ap", "dp")

@@ -7,7 +7,7 @@
 A config file is TOML with the sections `[model]`, `[data]`, `[optim]`, `[run]` and an optional
 top-level `variant = "act" | "act_ap" | "dp"`; every key it sets overrides the variant's recipe.
 Unknown sections or keys and values of the wrong type are errors (msarnn.config.ConfigError) naming
-the file and key: the same typed loader as MSARNN's (msarnn.config._update_section).
+the file and key: the project's one typed loader (dataio.typed_toml), as for MSARNN's config.
 
 Published defaults and what this CPU forced us to reduce (also written into every model card):
 
@@ -38,9 +38,10 @@ import dataclasses
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
-from msarnn.config import (ConfigError, _coerce, _toml_value, _update_section, config_to_dict, load_toml)
+from dataio import typed_toml
+from msarnn.config import ConfigError, _update_section, config_to_dict, load_toml
 from msarnn.baselines import BASELINE_VARIANTS
-from sim.atomic import atomic_write_text
+from dataio.atomic import atomic_write_text
 
 
 @dataclass(frozen=True)
@@ -171,16 +172,14 @@ def model_config_from_dict(d: dict, source: str = "<dict>") -> ACTConfig | DPCon
 
 
 def apply_dict(cfg: BaselineTrainConfig, values: dict, source: str) -> BaselineTrainConfig:
-    allowed = ["variant", "recipe", "model", "data", "optim", "run"]
-    for key in values:
-        if key not in allowed:
-            raise ConfigError(f"{source}: unknown key {key!r}; allowed top-level keys: {allowed}")
+    typed_toml.check_keys(values, ["variant", "recipe", "model", "data", "optim", "run"], source, ConfigError,
+                          what="top-level keys")
     changes = {}
     for name in ("model", "data", "optim", "run"):
         if name in values:
             changes[name] = _update_section(getattr(cfg, name), values[name], f"{source}: [{name}]")
     if "recipe" in values:
-        changes["recipe"] = _coerce(values["recipe"], str, f"{source}: recipe")
+        changes["recipe"] = typed_toml.coerce(values["recipe"], str, f"{source}: recipe", ConfigError)
     return replace(cfg, **changes)
 
 
@@ -289,11 +288,10 @@ def baseline_config_from_dict(d: dict, source: str = "<dict>") -> BaselineTrainC
 
 
 def config_to_toml(cfg: BaselineTrainConfig) -> str:
-    d = config_to_dict(cfg)
-    lines = [f"recipe = {_toml_value(d['recipe'])}"]
-    for name in ("model", "data", "optim", "run"):
-        lines += ["", f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in d[name].items()]
-    return "\n".join(lines) + "\n"
+    try:
+        return typed_toml.to_toml({"recipe": cfg.recipe, **{name: getattr(cfg, name) for name in ("model", "data", "optim", "run")}})
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def save_baseline_config_toml(cfg: BaselineTrainConfig, path: str | Path) -> None:

@@ -37,7 +37,7 @@ from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_d
 from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
 from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
-from sim.atomic import atomic_write_text
+from dataio.atomic import atomic_write_text
 
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints"}

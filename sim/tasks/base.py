@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from robot_hal.interface import BASE_POSE
+
 if TYPE_CHECKING:  # pragma: no cover
     from robot_hal.loop import Policy
     from sim.world import World
@@ -84,6 +86,10 @@ class Task(abc.ABC):
     #: The attribute holding the target object's body id (the object the scenario's `target` knobs
     #: jitter); distractors with `region.frame = "target"` are placed relative to it (`target_xy`).
     target_body_attr: ClassVar[str] = ""
+    #: Stages that latch: once an event happened (a grasp, an insertion) the flag stays set for the rest
+    #: of the episode; the others are evaluated on the current state at every step (the task contract
+    #: test checks both, tests/sim/tasks/test_task_contract.py).
+    latched_stages: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, world: "World", config: TaskConfig, rng: np.random.Generator) -> None:
         self.world = world
@@ -115,9 +121,7 @@ class Task(abc.ABC):
         from robot_hal.urdf_spec import HOME_POSE
 
         q = np.array(HOME_POSE, dtype=np.float64)
-        q[9] = -self.config.start_distance
-        q[10] = self.config.lateral_offset
-        q[11] = 0.0
+        q[BASE_POSE] = (-self.config.start_distance, self.config.lateral_offset, 0.0)
         return q
 
     def target_xy(self) -> tuple[float, float] | None:

@@ -6,7 +6,7 @@ from conftest import write_synthetic_dataset
 from msarnn.config import DataConfig
 from msarnn.data import (MotorNormalizer, SequenceSampler, full_sequences, load_episodes, resize_images,
                          split_indices, to_model_images)
-from sim.dataset import DatasetError
+from dataio.dataset import DatasetError
 
 
 def test_resize_is_area_averaging_and_identity_at_the_same_size():
@@ -153,7 +153,7 @@ def test_start_frame_round_trips_and_puts_the_first_pose_at_the_origin():
 
 def _with_keypoints(folder, lengths=(12, 9), shift=0.0):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, load_episode, write_episode
+    from dataio.dataset import episode_path, load_episode, write_episode
 
     for i, T in enumerate(lengths):
         ep = synthetic_episode(200 + i, T)
@@ -185,7 +185,7 @@ def test_keypoints_travel_with_windows_padding_and_shifts(tmp_path):
 def test_a_dataset_mixing_episodes_with_and_without_keypoints_is_refused(tmp_path):
     _with_keypoints(tmp_path, lengths=(12,))
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     write_episode(episode_path(tmp_path, 5), synthetic_episode(9))
     with pytest.raises(DatasetError, match="keypoints_px"):
@@ -194,7 +194,7 @@ def test_a_dataset_mixing_episodes_with_and_without_keypoints_is_refused(tmp_pat
 
 def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     ep = synthetic_episode(1)
     ep.keypoints_px = np.zeros((5, 2, 1, 2), np.float32)   # wrong length
@@ -204,7 +204,7 @@ def test_bad_keypoint_arrays_are_dataset_errors(tmp_path):
 
 def _with_label_from(folder, first: dict[int, object]):
     from conftest import synthetic_episode
-    from sim.dataset import episode_path, write_episode
+    from dataio.dataset import episode_path, write_episode
 
     for i in range(3):
         ep = synthetic_episode(40 + i)
@@ -215,7 +215,7 @@ def _with_label_from(folder, first: dict[int, object]):
 
 
 def test_steps_before_label_from_are_inputs_but_never_targets(tmp_path):
-    """sim.dagger's episodes: R_t before `label_from` follow the learner's actions, not the expert's."""
+    """studies.dagger's episodes: R_t before `label_from` follow the learner's actions, not the expert's."""
     data = load_episodes(_with_label_from(tmp_path, {1: 5}), 8, 16)
     assert [data.first_target(e) for e in range(3)] == [0, 5, 0]
     norm = MotorNormalizer.fit(data.motor)
