@@ -64,12 +64,15 @@ def test_shipped_config_files_resolve():
 
 
 def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
-    """configs/train_cpu_look.toml is what every shipped checkpoint was trained
-    with (the ablations with their --variant); it must stay equal to what their checkpoint.json recorded."""
+    """configs/train_cpu_look.toml is what every shipped MSARNN checkpoint was trained
+    with (the ablations with their --variant); it must stay equal to what their checkpoint.json recorded.
+    The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
     import json
     from pathlib import Path
+
+    from msarnn.config import VARIANTS
     root = Path(__file__).resolve().parents[2]
-    shipped = sorted((root / "checkpoints").glob("*/*/checkpoint.json"))
+    shipped = sorted(p for p in (root / "checkpoints").glob("*/*/checkpoint.json") if p.parent.name in VARIANTS)
     assert len(shipped) >= 4
     for path in shipped:
         # fields added after a checkpoint was trained read as their defaults (what loading it does)
