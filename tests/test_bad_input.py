@@ -4,6 +4,9 @@ option, the field and what is allowed, no traceback; nothing run, nothing delete
 Each case is one row of docs/bad-input.md (test_the_docs_table_lists_every_case keeps them in step).
 A case builds its files in tmp_path, runs `msarnn ARGV` in this process, checks the message and then
 what must still hold (the files it must not have touched or written).
+
+Length (~640 lines, over the ~450 the project aims at): most of it is the CASES table, one entry per
+row of docs/bad-input.md; it stays one table so that the docs test compares both in one place.
 """
 from __future__ import annotations
 
