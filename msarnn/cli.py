@@ -83,6 +83,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     OSError covers the environment the user gave (a folder that cannot be written, a full disk)."""
     from msarnn.checkpoint import CheckpointError
     from msarnn.config import ConfigError
+    from robot_hal.loop import ControlRateMismatch
     from robot_hal.real_config import ConfigError as RobotConfigError
     from robot_hal.transport import HardwareFault, HardwareNotConfigured, TransportError
     from robot_hal.urdf_spec import UrdfError
@@ -92,7 +93,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from studies.scenario import ScenarioError
 
     return (RayUnavailable, InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
-            SecurityError, HardwareFault, HardwareNotConfigured, TransportError)
+            SecurityError, HardwareFault, HardwareNotConfigured, TransportError, ControlRateMismatch)
 
 
 if __name__ == "__main__":

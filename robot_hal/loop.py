@@ -47,15 +47,19 @@ class Policy(Protocol):
     def step(self, obs: Observation) -> PolicyAction: ...
 
 
+class ControlRateMismatch(ValueError):
+    """A policy trained at one control rate was given a robot running at another."""
+
+
 def check_control_rate(robot: RobotInterface, policy) -> None:
-    """ValueError when the policy records a control rate other than the robot's (1 / control_period)."""
+    """ControlRateMismatch when the policy records a control rate other than the robot's (1 / control_period)."""
     want = getattr(policy, "control_rate_hz", None)
     if want is None:
         return
     have = 1.0 / float(robot.control_period)
     if abs(have - float(want)) > 1e-6 * max(have, float(want)):
         note = getattr(policy, "control_rate_note", None)
-        raise ValueError(f"the policy was trained at {float(want):g} Hz but the robot runs at {have:g} Hz "
+        raise ControlRateMismatch(f"the policy was trained at {float(want):g} Hz but the robot runs at {have:g} Hz "
                          f"(control_period {robot.control_period:g} s): its motion per step would be wrong; "
                          f"run the robot at {float(want):g} Hz or train at {have:g} Hz" + (f" ({note})" if note else ""))
 
