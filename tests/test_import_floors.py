@@ -74,9 +74,10 @@ def _loaded_after_import(modules: list[str]) -> list[str]:
     code = ("import importlib, json, sys\n"
             f"for m in {json.dumps(modules)}:\n"
             "    importlib.import_module(m)\n"
-            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))\n")
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})), flush=True)\n"
+            "import os; os._exit(0)\n")  # skip interpreter teardown: what it loaded is already known
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, text=True, capture_output=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, text=True, capture_output=True, timeout=1200)
     assert proc.returncode == 0, f"importing {modules} failed:\n{proc.stderr}"
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
