@@ -140,6 +140,12 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     demos, out = Path(demos), Path(out)
     if not demos.is_dir():
         raise InputError(f"--demos {demos}: not a folder; allowed: a dataset folder of `msarnn collect`")
+    from studies.policies import check_policy
+
+    try:  # the learner loads and was trained on this task, before anything is written
+        check_policy(str(policy), task, where="--task")
+    except FileNotFoundError as e:
+        raise InputError(f"--policy: {e}") from None
     if out.resolve() == demos.resolve():
         raise InputError(f"--out {out}: must differ from --demos (the demonstrations are linked into it)")
     demo_settings = demos / SETTINGS_FILE

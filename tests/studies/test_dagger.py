@@ -69,6 +69,8 @@ def test_a_round_aggregates_demos_and_takeovers_and_resumes(tmp_path):
     ({"takeover": (0, 5)}, "--takeover 0 5"),
     ({"takeover": (9, 5)}, "--takeover 9 5"),
     ({"demos": "missing"}, "not a folder"),
+    ({"policy": "no/such/checkpoint"}, "--policy: checkpoint 'no/such/checkpoint' not found"),
+    ({"policy": "checkpoints/place_coffee/msa"}, "trained on task 'place_coffee', but --task is task 'take_kettle'"),
 ])
 def test_bad_arguments_are_refused_before_anything_runs(tmp_path, kwargs, words):
     args = {"task": "take_kettle", "policy": "expert", "demos": tmp_path, "episodes": 1, "out": tmp_path / "o"}
