@@ -36,8 +36,10 @@ Errors: invalid limits raise ValueError naming the DoF at construction. ruckig 0
 numerically on some exact boundary inputs (a rest-to-rest move of exactly 2·a³/j², where the
 acceleration limit is just reached — which a max-step move from rest hits whenever
 v·T = 2·a³/j²); such a plan is retried with that group's jerk limit lowered by 1e-9 (then 1e-6,
-1e-3) relative — still within the limits — until its next target; counted in `retries`. A failure
-that persists raises ServoError with ruckig's message and the DoF's name.
+1e-3) relative — still within the limits — until its next target; counted in `retries`. The same
+retry covers result codes the binding cannot name (-101, ErrorTrajectoryDuration, surfaces as a
+ValueError from pybind11). A failure that persists raises ServoError with ruckig's message and the
+DoF's name.
 """
 from __future__ import annotations
 
@@ -52,6 +54,9 @@ from robot_hal.interface import MOTOR_DOF, RobotSpec
 #: Independent synchronization groups of the 13-D motor vector: arm j1..j7, fingers, base, torso.
 SYNC_GROUPS: tuple[tuple[int, ...], ...] = (tuple(range(0, 7)), (7, 8), (9, 10, 11), (12,))
 _OK = (ruckig.Result.Working, ruckig.Result.Finished)
+# ruckig 0.19.4's Python binding raises RuckigError for most failures, but a result code missing from
+# its Result enum (e.g. -101, ErrorTrajectoryDuration) escapes as pybind11's ValueError from the cast.
+_RUCKIG_FAILURES = (ruckig.RuckigError, ValueError)
 _JERK_NUDGES = (1e-9, 1e-6, 1e-3)  # relative jerk-limit reductions tried when ruckig fails numerically
 _DOF_RE = re.compile(r"dof:? (\d+)", re.IGNORECASE)
 
@@ -125,16 +130,19 @@ class _Group:
     def update(self) -> "ruckig.Result":
         try:
             return self.otg.update(self.inp, self.out)
-        except ruckig.RuckigError as first:
+        except _RUCKIG_FAILURES as first:
             for eps in _JERK_NUDGES:
                 self.inp.max_jerk = (self.jmax * (1.0 - eps)).tolist()
                 self.jerk_nudged = True
                 try:
                     result = self.otg.update(self.inp, self.out)
-                except ruckig.RuckigError:
+                except _RUCKIG_FAILURES:
                     continue
                 self.retries += 1
                 return result
+            if isinstance(first, ValueError):  # a result code the binding has no name for
+                raise ruckig.RuckigError(f"ruckig failed with an unnamed result ({first}; -101 is "
+                                         "ErrorTrajectoryDuration in ruckig's C++ sources)") from first
             raise first
 
 

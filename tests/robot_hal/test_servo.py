@@ -290,3 +290,33 @@ def test_servo_step_is_cheap():
     median = float(np.median(times))
     print(f"RuckigServo.step median {median * 1e6:.1f} us over {len(times)} ticks")
     assert median < 1e-3
+
+
+class _UnnamedResultOnce:
+    """Stands in for ruckig.Ruckig: the first `fails` updates fail as the 0.19.4 binding does for a
+    result code its enum lacks (-101), then it delegates to the real generator."""
+
+    def __init__(self, otg, fails: int):
+        self.otg, self.fails = otg, fails
+
+    def update(self, inp, out):
+        if self.fails > 0:
+            self.fails -= 1
+            raise ValueError("-101 is not a valid Result.")
+        return self.otg.update(inp, out)
+
+
+def test_a_result_the_binding_cannot_name_is_retried_and_a_persistent_one_is_a_servo_error():
+    servo = make_servo()
+    g = servo._groups[0]
+    g.otg = _UnnamedResultOnce(g.otg, fails=1)
+    target = TEST_HOME.copy()
+    target[0] += 0.01
+    servo.set_target(target)
+    run(servo, servo.ticks_per_period)          # no exception escapes: re-planned with a nudged jerk
+    assert servo.retries >= 1
+    servo = make_servo()
+    servo._groups[0].otg = _UnnamedResultOnce(servo._groups[0].otg, fails=10**6)
+    servo.set_target(target)
+    with pytest.raises(ServoError, match="unnamed result"):
+        servo.step()
