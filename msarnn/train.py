@@ -25,9 +25,7 @@ validate (whole validation episodes), checkpoint.
 from __future__ import annotations
 
 import argparse
-import csv
 import functools
-import io
 import math
 import sys
 import time
@@ -43,15 +41,13 @@ from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, c
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
+from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
-from dataio.atomic import atomic_write_text
 from dataio.progress import log_above, progress
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints", "run.compile"}
-CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "chunk", "alpha", "lr", "sec_per_step",
-              "elapsed_s"]
 
 StepCallback = Callable[[int, dict], None]
 
@@ -127,51 +123,6 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device,
         weight += w
     model.train(was_training)
     return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
-
-
-class LossLog:
-    """losses.csv (append, flushed per row) + losses.png. On resume rows after the checkpoint are dropped."""
-
-    def __init__(self, run_dir: Path, start_step: int):
-        self.csv_path, self.png_path = run_dir / "losses.csv", run_dir / "losses.png"
-        rows = []
-        if self.csv_path.exists():
-            with open(self.csv_path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if r.get("step", "").isdigit() and int(r["step"]) <= start_step]
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
-        w.writeheader()
-        w.writerows({k: r.get(k, "") for k in CSV_FIELDS} for r in rows)
-        atomic_write_text(self.csv_path, buf.getvalue())
-
-    def add(self, row: dict) -> None:
-        with open(self.csv_path, "a", newline="") as f:
-            csv.DictWriter(f, fieldnames=CSV_FIELDS).writerow({k: row.get(k, "") for k in CSV_FIELDS})
-
-    def plot(self) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        with open(self.csv_path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-        for ax, key, title in zip(axes, ("loss", "motor", "points"), ("L = L_j + α·L_p", "MSE(R̂, R) (normalized)", "L_p")):
-            for split, style in (("train", "-"), ("val", "o-")):
-                pts = [(int(r["step"]), float(r[key])) for r in rows if r["split"] == split and r[key] not in ("", "nan")]
-                if pts:
-                    ax.plot(*zip(*pts), style, ms=3, label=split)
-            ax.set_title(title)
-            ax.set_xlabel("step")
-            ax.set_yscale("log")
-            ax.grid(alpha=0.3)
-            ax.legend()
-        fig.tight_layout()
-        tmp = self.png_path.with_name(self.png_path.name + ".tmp.png")
-        fig.savefig(tmp, dpi=90)
-        plt.close(fig)
-        tmp.replace(self.png_path)
 
 
 def _config_diff(a: TrainConfig, b: TrainConfig) -> list[str]:

@@ -18,8 +18,6 @@ uninterrupted one.
 """
 from __future__ import annotations
 
-import csv
-import io
 import math
 import time
 from dataclasses import replace
@@ -37,7 +35,7 @@ from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_d
 from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
 from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
-from dataio.atomic import atomic_write_text
+from msarnn.losslog import CsvLog
 
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints"}
@@ -123,25 +121,6 @@ def evaluate(model, cfg: BaselineTrainConfig, batches, device, seed: int) -> dic
     return {("loss" if k == "total" else k): v / max(n, 1) for k, v in sums.items()}
 
 
-class CsvLog:
-    def __init__(self, path: Path, start_step: int):
-        self.path = path
-        rows = []
-        if path.exists():
-            with open(path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if r.get("step", "").isdigit() and int(r["step"]) <= start_step]
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
-        w.writeheader()
-        w.writerows({k: r.get(k, "") for k in CSV_FIELDS} for r in rows)
-        atomic_write_text(path, buf.getvalue())
-
-    def add(self, row: dict) -> None:
-        with open(self.path, "a", newline="") as f:
-            csv.DictWriter(f, fieldnames=CSV_FIELDS).writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
-                                                              for k, v in row.items() if k in CSV_FIELDS})
-
-
 def _config_diff(a: BaselineTrainConfig, b: BaselineTrainConfig) -> list[str]:
     da, db = config_to_dict(a), config_to_dict(b)
     return [f"{s}.{k}: checkpoint {da[s][k]!r}, now {db[s][k]!r}" for s in ("model", "data", "optim", "run")
@@ -224,7 +203,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx],
                  "msa_checkpoint": cfg.data.msa_checkpoint or None}
-    losses = CsvLog(run_dir / "losses.csv", start)
+    losses = CsvLog(run_dir / "losses.csv", CSV_FIELDS, start, float_format=".6g")
     train_metrics: dict = {}
     val_metrics: dict = {}
     t_run = t_win = time.perf_counter()
