@@ -88,8 +88,8 @@ def _learner_factory(policy_ref: str, takeover_step: int):
     return make
 
 
-def _link_demos(demos: Path, out: Path, task: str) -> int:
-    """Put every demonstration of `demos` into `out` (hard link, else copy); returns how many."""
+def _check_demos(demos: Path, task: str) -> list[Path]:
+    """The demonstration files of `demos`, each one's metadata read and its task checked (before anything is written)."""
     files = list_episodes(demos)
     if not files:
         raise InputError(f"--demos {demos}: no episode_*.npz files; allowed: a dataset folder of `msarnn collect`")
@@ -97,6 +97,12 @@ def _link_demos(demos: Path, out: Path, task: str) -> int:
         meta = read_meta(f)
         if meta.get("task") != task:
             raise InputError(f"{f}: an episode of task {meta.get('task')!r}; --task is {task!r}")
+    return files
+
+
+def _link_demos(files: list[Path], out: Path) -> int:
+    """Put the demonstrations into `out` (hard link, else copy); returns how many."""
+    for f in files:
         target = out / f.name
         if target.exists():
             continue
@@ -158,8 +164,9 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
             raise InputError(f"{out}: holds a DAgger round made with {old}; asked for {settings}. Use another --out.")
     elif out.is_dir() and any(out.iterdir()):
         raise InputError(f"{out}: not empty and holds no {DAGGER_SETTINGS}; use another --out")
+    demo_files = _check_demos(demos, task)
     out.mkdir(parents=True, exist_ok=True)
-    n_demos = _link_demos(demos, out, task)
+    n_demos = _link_demos(demo_files, out)
     if demo_settings.exists() and not (out / SETTINGS_FILE).exists():
         shutil.copy2(demo_settings, out / SETTINGS_FILE)
     sfile.write_text(json.dumps(settings, indent=2))

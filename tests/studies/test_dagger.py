@@ -80,3 +80,14 @@ def test_bad_arguments_are_refused_before_anything_runs(tmp_path, kwargs, words)
     with pytest.raises(InputError, match=__import__("re").escape(words)):
         dagger(**args)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_truncated_demonstration_is_named_and_nothing_is_written(tmp_path):
+    from dataio.dataset import DatasetError
+
+    demos = tmp_path / "demos"
+    demos.mkdir()
+    (demos / "episode_000000.npz").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(DatasetError, match=r"episode_000000\.npz: unreadable or truncated"):
+        dagger("take_kettle", "expert", demos, 1, tmp_path / "o")
+    assert not (tmp_path / "o").exists()
