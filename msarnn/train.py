@@ -85,7 +85,8 @@ def dataset_control_rate(data_dir: str | Path) -> float | None:
     return float(read_meta(files[0])["control_rate_hz"]) if files else None
 
 def lr_at(step: int, cfg: TrainConfig) -> float:
-    """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr."""
+    """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr.
+    Reads only cfg.optim (lr, warmup_steps, lr_schedule, lr_min_ratio, steps): the baselines' trainer uses it too."""
     o = cfg.optim
     if o.warmup_steps and step < o.warmup_steps:
         return o.lr * (step + 1) / o.warmup_steps

@@ -36,21 +36,12 @@ from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
 from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
 from msarnn.losslog import CsvLog
+from msarnn.train import lr_at  # one schedule for both trainers (it reads only cfg.optim)
 
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints"}
 CSV_FIELDS = ["step", "split", "loss", "l1", "kl", "mse", "sample_mse", "lr", "sec_per_step", "elapsed_s"]
 VAL_BATCHES = 8
-
-
-def lr_at(step: int, cfg: BaselineTrainConfig) -> float:
-    o = cfg.optim
-    if o.warmup_steps and step < o.warmup_steps:
-        return o.lr * (step + 1) / o.warmup_steps
-    if o.lr_schedule == "constant":
-        return o.lr
-    frac = min(1.0, (step - o.warmup_steps) / max(1, o.steps - o.warmup_steps))
-    return o.lr * (o.lr_min_ratio + (1 - o.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
 
 
 def _step_seed(seed: int, step: int) -> int:
