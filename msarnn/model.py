@@ -138,14 +138,16 @@ class MSARNN(nn.Module):
         if state is None:
             state = self.initial_state(b, motor.device)
         preds_l, preds_r, preds_j, hidden_j = [], [], [], []
+        keep_hidden = self.config.chunk_horizon > 0  # the chunk head reads h^j_t at every step
         for i in range(t):  # full BPTT: the graph spans the whole sequence
             pl, pr, pj, state = self.hlstm.step(p_left[:, i], p_right[:, i], motor[:, i], state)
             preds_l.append(pl)
             preds_r.append(pr)
             preds_j.append(pj)
-            hidden_j.append(state.h_motor)
+            if keep_hidden:
+                hidden_j.append(state.h_motor)
         chunk = None
-        if self.config.chunk_horizon > 0:
+        if keep_hidden:
             chunk = self.chunk_head(torch.stack(hidden_j, 1)).reshape(b, t, self.config.chunk_horizon, self.config.motor_dim)
         out = SequenceOutput(p_left, p_right, torch.stack(preds_l, 1), torch.stack(preds_r, 1), torch.stack(preds_j, 1),
                              chunk)
