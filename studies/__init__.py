@@ -1,6 +1,6 @@
 """Studies: what is measured with the twin and the policies, above both (sim, msarnn) and naming no model.
 
-    scenario.py, scenario_file.py, sampling.py   scenario files: the schema, reading and validating, episode draws
+    scenario.py, scenario_file.py, sampling.py   scenario files: the schema, reading (extends), episode draws
     sweep_file.py      sweep files (scenarios × policies)
     policies.py        the policy registry: expert, MSARNN, and any baseline, by kind (the runner names none)
     jobs.py            the resumable job loop (process pool or Ray) that sweeps and collection share

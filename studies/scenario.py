@@ -1,8 +1,10 @@
 """Scenario and sweep files: evaluation conditions as data (TOML), validated when loaded — the schema.
 
-Three files: this one (the typed schema: every table as a dataclass, the allowed keys, the concrete
-EpisodeSpec), studies/scenario_file.py (reading, `extends`, validation) and studies/sampling.py
-(episode i → EpisodeSpec); sweep files are studies/sweep_file.py.
+Three files: this one (the typed schema: every table as a dataclass whose type hints and field
+metadata are what the project's one TOML loader, dataio.typed_toml, parses — knobs, ranges,
+choices; the allowed keys; the concrete EpisodeSpec), studies/scenario_file.py (reading and the
+`extends` chain with its provenance) and studies/sampling.py (episode i → EpisodeSpec); sweep files
+are studies/sweep_file.py.
 
     scn = load_scenario("scenarios/place_coffee/low_light.toml")   # -> Scenario (frozen)
     spec = scn.episode(3)              # -> EpisodeSpec: concrete floats, JSON-serialisable
@@ -49,16 +51,19 @@ an unseen placement, and a number or range gives a free offset (m). Drawn from i
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 
+from dataio.typed_toml import FileKeyError, Fields, OneOrMany, coerce, fail, item_where, options, show, table_keys
 from sim.tasks import TASK_NAMES
 
 TASKS: tuple[str, ...] = tuple(TASK_NAMES)
-SHAPES = ("box", "cylinder", "sphere")
+Shape = Literal["box", "cylinder", "sphere"]
+SHAPES: tuple[str, ...] = get_args(Shape)
 LATERAL_MODES = ("taught", "unseen", "taught+unseen")
 MOTIONS = ("static", "moving")
 BACKGROUND_KINDS = ("none", "board")
@@ -66,34 +71,12 @@ TEXTURES = ("none", "checker", "stripes", "noise")
 REGION_FRAMES = ("table", "target")
 DEFAULT_HORIZON = 150
 NOT_INHERITED = ("extends", "name", "label", "description")
-
-# Allowed keys per table: the one list the loader, the docs test and error messages share.
-SCENARIO_KEYS: dict[str, tuple[str, ...]] = {
-    "": ("extends", "name", "label", "description", "task", "episodes", "seed", "horizon",
-         "start", "target", "lighting", "distractors", "background", "camera"),
-    "start": ("distance", "lateral", "lateral_jitter", "unseen_every"),
-    "target": ("position_jitter", "yaw_jitter", "size_scale", "placement"),
-    "lighting": ("intensity", "colour", "direction", "shadows"),
-    "distractors[]": ("count", "shape", "size", "colour", "region", "clearance", "motion", "speed",
-                      "amplitude", "probability"),
-    "distractors[].region": ("x", "y", "frame"),
-    "background": ("kind", "colour", "texture", "texture_colour", "texture_cells", "distance", "width",
-                   "height"),
-    "camera": ("noise_std",),
-}
-SWEEP_KEYS: dict[str, tuple[str, ...]] = {
-    "": ("name", "description", "scenarios", "policies", "episodes"),
-    "policies[]": ("name", "path") + TASKS,
-}
+INTERNAL = {"internal": True}  # set by the loader, not read from files (dataio.typed_toml)
 
 
-class ScenarioError(ValueError):
+class ScenarioError(FileKeyError):
     """A scenario or sweep file is unreadable or invalid. `file`, `key` (dotted, or None) and the
     message say where and what; str() is `FILE: KEY: MESSAGE`."""
-
-    def __init__(self, file: str | Path, key: str | None, message: str) -> None:
-        self.file, self.key, self.message = str(file), key, message
-        super().__init__(f"{file}: {key}: {message}" if key else f"{file}: {message}")
 
 
 # --------------------------------------------------------------------------------------------- knobs
@@ -115,70 +98,183 @@ class Range:
 Vec3 = tuple[Range, Range, Range]
 
 
+def _isnum(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class Knob:
+    """How a file writes a knob (the parser of `Annotated[Range, Knob(lo, hi)]`, dataio.typed_toml):
+    a value or a range [lo, hi] (lo <= hi), both ends within lo..hi → Range."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    integer: bool = False
+
+    def describe(self, typ: Any = None) -> str:
+        what = "an integer" if self.integer else "a number"
+        return f"{what} or a range [lo, hi] within {self.lo}..{self.hi}{self.unit}"
+
+    def _one(self, x: Any, where, error) -> float:
+        if not (isinstance(x, int) if self.integer else _isnum(x)) or isinstance(x, bool):
+            what = "an integer" if self.integer else "a number"
+            raise fail(where, error, f"expected {what} in {self.lo}..{self.hi}{self.unit}, got {show(x)}")
+        if not self.lo <= x <= self.hi:  # NaN too
+            raise fail(where, error, f"{x} is out of range; allowed: {self.lo}..{self.hi}{self.unit}")
+        return float(x)
+
+    def parse(self, value: Any, typ: Any, where, error) -> Range:
+        if isinstance(value, list) and len(value) == 2 and all(_isnum(x) for x in value):
+            lo, hi = self._one(value[0], where, error), self._one(value[1], where, error)
+            if hi < lo:
+                raise fail(where, error, f"range [{value[0]}, {value[1]}] has hi < lo; write [lo, hi] with lo <= hi")
+            return Range(lo, hi)
+        if _isnum(value):
+            x = self._one(value, where, error)
+            return Range(x, x)
+        raise fail(where, error, f"expected {self.describe()}, got {show(value)}")
+
+
+@dataclass(frozen=True)
+class Knobs3:
+    """A vector of three knobs, `[x, y, z]` or `[r, g, b]` (`what`); `nonzero`: it may not hold (0, 0, 0)."""
+
+    lo: float
+    hi: float
+    what: str
+    nonzero: bool = False
+
+    def describe(self, typ: Any = None) -> str:
+        return f"3 values {self.what} (each {self.lo}..{self.hi} or a range [lo, hi])"
+
+    def parse(self, value: Any, typ: Any, where, error) -> Vec3:
+        if not isinstance(value, list) or len(value) != 3:
+            n = f"{len(value)} values" if isinstance(value, list) else show(value)
+            raise fail(where, error, f"expected {self.describe()}, got {n}")
+        knob = Knob(self.lo, self.hi)
+        vec = tuple(knob.parse(x, Range, item_where(where, j), error) for j, x in enumerate(value))
+        if self.nonzero and all(r.lo <= 0.0 <= r.hi for r in vec):
+            raise fail(where, error, "must not contain the zero vector (a direction towards the light)")
+        return vec  # type: ignore[return-value]
+
+
+RGB = Knobs3(0.0, 1.0, "[r, g, b]")
+
+
+@dataclass(frozen=True)
+class RandomOrRGB:
+    """A distractor colour: "random" (→ None, drawn per episode) or [r, g, b] knobs."""
+
+    def describe(self, typ: Any = None) -> str:
+        return '"random" or [r, g, b] in 0..1'
+
+    def parse(self, value: Any, typ: Any, where, error) -> Vec3 | None:
+        if value == "random":
+            return None
+        if isinstance(value, str):
+            raise fail(where, error, f"{value!r} is not allowed; allowed: {self.describe()}")
+        return RGB.parse(value, typ, where, error)
+
+
+@dataclass(frozen=True)
+class ModeOrRange:
+    """`start.lateral` / `target.placement`: one of LATERAL_MODES, or a value / range within ±limit m (the
+    mode "range"). Sets `mode_field` and `range_field` (to `for_mode` when a mode is named)."""
+
+    mode_field: str
+    limit: float
+    range_field: str
+    for_mode: Range | None
+
+    def describe(self, typ: Any = None) -> str:
+        return f"{options(LATERAL_MODES)}, a number or a range [lo, hi] within -{self.limit}..{self.limit} m"
+
+    def parse(self, value: Any, typ: Any, where, error) -> Fields:
+        if isinstance(value, str):
+            mode = coerce(value, Literal[LATERAL_MODES], where, error)
+            return Fields({self.mode_field: mode, self.range_field: self.for_mode})
+        if not (_isnum(value) or isinstance(value, list)):
+            raise fail(where, error, f"{show(value)} is not allowed; allowed: {self.describe()}")
+        try:
+            knob = Knob(-self.limit, self.limit, " m").parse(value, Range, where, error)
+        except error as e:
+            raise fail(where, error, f"{getattr(e, 'message', e)}; or one of {options(LATERAL_MODES)}") from None
+        return Fields({self.mode_field: "range", self.range_field: knob})
+
+
+def _in(lo: float, hi: float, unit: str = "") -> dict:
+    """Field metadata: a plain number in lo..hi (not a knob)."""
+    return {"ge": lo, "le": hi, "unit": unit}
+
+
 # ----------------------------------------------------------------------------------- configuration
+# Each table of a scenario file is one of these; its type hints and metadata are the schema the loader
+# (dataio.typed_toml via studies.scenario_file) reads; the defaults are those of a key left out.
 @dataclass(frozen=True)
 class StartConfig:
-    distance: Range = Range(0.5, 0.5)   # m behind the working pose, 0.5..1.5
-    lateral: str = "taught"             # "taught" | "unseen" | "taught+unseen" | "range"
-    lateral_range: Range | None = None  # m, when lateral == "range"
-    lateral_jitter: Range = Range(0.0, 0.0)  # m, half-width of a uniform offset added to the start
-    unseen_every: int = 3
+    distance: Annotated[Range, Knob(0.5, 1.5, " m")] = Range(0.5, 0.5)  # m behind the working pose
+    lateral: Annotated[str, ModeOrRange("lateral", 0.5, "lateral_range", None)] = "taught"  # LATERAL_MODES | "range"
+    lateral_range: Range | None = field(default=None, metadata=INTERNAL)  # m, when lateral == "range"
+    lateral_jitter: Annotated[Range, Knob(0.0, 0.1, " m")] = Range(0.0, 0.0)  # m, half-width, added to the start
+    unseen_every: int = field(default=3, metadata=_in(2, 100))
 
 
 @dataclass(frozen=True)
 class TargetConfig:
-    position_jitter: Range = Range(0.03, 0.03)  # m, half-width (the task draws the offset)
-    yaw_jitter: Range = Range(0.2, 0.2)         # rad, half-width
-    size_scale: Range = Range(1.0, 1.0)
-    placement: str = "range"                      # "taught" | "unseen" | "taught+unseen" | "range"
-    placement_range: Range = Range(0.0, 0.0)      # m, lateral object offset when placement == "range"
-    unseen_every: int = 3
+    position_jitter: Annotated[Range, Knob(0.0, 0.2, " m")] = Range(0.03, 0.03)  # m, half-width (the task draws)
+    yaw_jitter: Annotated[Range, Knob(0.0, math.pi, " rad")] = Range(0.2, 0.2)  # rad, half-width
+    size_scale: Annotated[Range, Knob(0.5, 2.0)] = Range(1.0, 1.0)
+    placement: Annotated[str, ModeOrRange("placement", 0.1, "placement_range", Range(0.0, 0.0))] = "range"
+    placement_range: Range = field(default=Range(0.0, 0.0), metadata=INTERNAL)  # m, when placement == "range"
+    unseen_every: int = field(default=3, metadata=INTERNAL)  # start.unseen_every, copied by the loader
 
 
 @dataclass(frozen=True)
 class LightingConfig:
-    intensity: Range = Range(1.0, 1.0)
-    colour: Vec3 = (Range(1, 1), Range(1, 1), Range(1, 1))
-    direction: Vec3 = (Range(0.4, 0.4), Range(0.3, 0.3), Range(1.0, 1.0))
+    intensity: Annotated[Range, Knob(0.0, 2.0, " (1.0 nominal, 0.5 half)")] = Range(1.0, 1.0)
+    colour: Annotated[Vec3, RGB] = (Range(1.0, 1.0), Range(1.0, 1.0), Range(1.0, 1.0))
+    direction: Annotated[Vec3, Knobs3(-10.0, 10.0, "[x, y, z]", nonzero=True)] = (
+        Range(0.4, 0.4), Range(0.3, 0.3), Range(1.0, 1.0))
     shadows: bool = False
 
 
 @dataclass(frozen=True)
 class RegionConfig:
-    x: Range = Range(-0.25, 0.25)
-    y: Range = Range(-0.4, 0.4)
-    frame: str = "table"
+    x: Annotated[Range, Knob(-2.0, 2.0, " m")] = Range(-0.25, 0.25)
+    y: Annotated[Range, Knob(-2.0, 2.0, " m")] = Range(-0.4, 0.4)
+    frame: str = field(default="table", metadata={"choices": REGION_FRAMES})
 
 
 @dataclass(frozen=True)
 class DistractorConfig:
-    count: Range = Range(1, 1)
-    shapes: tuple[str, ...] = SHAPES
-    size: Range = Range(0.05, 0.05)
-    colour: Vec3 | None = None  # None: "random"
+    count: Annotated[Range, Knob(0, 20, integer=True)] = Range(1.0, 1.0)
+    shapes: Annotated[tuple[Shape, ...], OneOrMany()] = field(default=SHAPES, metadata={"key": "shape"})
+    size: Annotated[Range, Knob(0.01, 0.3, " m")] = Range(0.05, 0.05)
+    colour: Annotated[Vec3 | None, RandomOrRGB()] = None  # None: "random"
     region: RegionConfig = RegionConfig()
-    clearance: float = 0.08
-    motion: str = "static"
-    speed: Range = Range(0.05, 0.05)
-    amplitude: Range = Range(0.05, 0.05)
-    probability: float = 1.0
+    clearance: float = field(default=0.08, metadata=_in(0.0, 1.0, " m"))
+    motion: str = field(default="static", metadata={"choices": MOTIONS})
+    speed: Annotated[Range, Knob(0.0, 1.0, " m/s")] = Range(0.05, 0.05)
+    amplitude: Annotated[Range, Knob(0.0, 0.5, " m")] = Range(0.05, 0.05)
+    probability: float = field(default=1.0, metadata=_in(0.0, 1.0))
 
 
 @dataclass(frozen=True)
 class BackgroundConfig:
-    kind: str = "none"
-    colour: Vec3 = (Range(0.1, 0.1), Range(0.25, 0.25), Range(0.8, 0.8))
-    texture: str = "none"
-    texture_colour: Vec3 = (Range(1, 1), Range(1, 1), Range(1, 1))
-    texture_cells: int = 8
-    distance: Range = Range(0.3, 0.3)
-    width: Range = Range(2.0, 2.0)
-    height: Range = Range(1.6, 1.6)
+    kind: str = field(default="none", metadata={"choices": BACKGROUND_KINDS})
+    colour: Annotated[Vec3, RGB] = (Range(0.1, 0.1), Range(0.25, 0.25), Range(0.8, 0.8))
+    texture: str = field(default="none", metadata={"choices": TEXTURES})
+    texture_colour: Annotated[Vec3, RGB] = (Range(1.0, 1.0), Range(1.0, 1.0), Range(1.0, 1.0))
+    texture_cells: int = field(default=8, metadata=_in(1, 64))
+    distance: Annotated[Range, Knob(0.0, 3.0, " m")] = Range(0.3, 0.3)
+    width: Annotated[Range, Knob(0.1, 6.0, " m")] = Range(2.0, 2.0)
+    height: Annotated[Range, Knob(0.1, 3.0, " m")] = Range(1.6, 1.6)
 
 
 @dataclass(frozen=True)
 class CameraConfig:
-    noise_std: Range = Range(0.0, 0.0)
+    noise_std: Annotated[Range, Knob(0.0, 64.0, " (uint8 levels)")] = Range(0.0, 0.0)
 
 
 # ------------------------------------------------------------------------------- concrete episode
@@ -288,25 +384,25 @@ def _from_dict(cls, d: dict, where: str):
 
 
 # --------------------------------------------------------------------------------------- scenario
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """A validated scenario file (with its `extends` chain resolved). See the module docstring."""
 
-    path: Path
-    name: str
-    label: str
-    description: str
-    task: str
-    episodes: int
-    seed: int
-    horizon: int
-    start: StartConfig
-    target: TargetConfig
-    lighting: LightingConfig
-    distractors: tuple[DistractorConfig, ...]
-    background: BackgroundConfig
-    camera: CameraConfig
-    resolved_json: str = field(default="{}", compare=False, repr=False)
+    path: Path = field(metadata=INTERNAL)
+    name: str        # default: the file's stem
+    label: str       # default: the name
+    description: str = ""
+    task: str = field(metadata={"choices": TASKS})
+    episodes: int = field(metadata=_in(1, 100_000))
+    seed: int = field(default=0, metadata=_in(0, 2**63 - 1))
+    horizon: int = field(default=DEFAULT_HORIZON, metadata=_in(1, 100_000))
+    start: StartConfig = StartConfig()
+    target: TargetConfig = TargetConfig()
+    lighting: LightingConfig = LightingConfig()
+    distractors: Annotated[tuple[DistractorConfig, ...], OneOrMany()] = ()  # a table or [[distractors]]
+    background: BackgroundConfig = BackgroundConfig()
+    camera: CameraConfig = CameraConfig()
+    resolved_json: str = field(default="{}", compare=False, repr=False, metadata=INTERNAL)
 
     def resolved(self) -> dict[str, Any]:
         """The merged TOML content (after `extends`), to be written beside a run."""
@@ -327,6 +423,15 @@ class Scenario:
         return draw_episode(self, i)
 
 
+# Allowed keys per table, from the schema above: what the docs test and error messages list.
+SCENARIO_KEYS: dict[str, tuple[str, ...]] = {
+    "": ("extends", *table_keys(Scenario)), "start": table_keys(StartConfig), "target": table_keys(TargetConfig),
+    "lighting": table_keys(LightingConfig), "distractors[]": table_keys(DistractorConfig),
+    "distractors[].region": table_keys(RegionConfig), "background": table_keys(BackgroundConfig),
+    "camera": table_keys(CameraConfig),
+}
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read, merge (`extends`) and validate a scenario file (studies.scenario_file). Raises ScenarioError."""
     from studies.scenario_file import load_scenario as load
@@ -336,11 +441,11 @@ def load_scenario(path: str | Path) -> Scenario:
 
 # ------------------------------------------------------------------------------------------ sweeps
 # Sweep files (scenarios × policies) live in studies/sweep_file.py; these names stay importable from here.
-_SWEEP_NAMES = ("PolicyRef", "Sweep", "load_sweep")
+_SWEEP_NAMES = ("PolicyRef", "Sweep", "load_sweep", "SWEEP_KEYS")
 
 
 def __getattr__(name: str):
-    if name in _SWEEP_NAMES:  # lazily: studies.sweep_file imports this module's validators
+    if name in _SWEEP_NAMES:  # lazily: studies.sweep_file imports this module
         import studies.sweep_file
 
         return getattr(studies.sweep_file, name)

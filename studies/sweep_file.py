@@ -4,18 +4,22 @@
     for scenario, policy in sweep.runs(): ...              # scenario-major, in file order
     policy.for_task("take_kettle")                         # "expert" or a checkpoint path, as written
 
-The schema is docs/scenarios.md ("Sweep files"); errors are `ScenarioError`s naming the file and key,
-from the same typed validation as scenario files (studies.scenario).
+The schema is docs/scenarios.md ("Sweep files") and `_SweepFile` below, parsed by the project's one
+typed-TOML loader (dataio.typed_toml) as scenario files are; errors are `ScenarioError`s naming the
+file and key.
 """
 from __future__ import annotations
 
 import glob
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from studies.scenario import SWEEP_KEYS, TASKS, Scenario, ScenarioError, load_scenario
-from studies.scenario_file import _check_keys, _integer, _read_toml, _show, _Src, _string
+from dataio.typed_toml import NonEmpty, Origin, check_keys, coerce, fail, from_table, show, table_keys
+from studies.scenario import TASKS, Scenario, ScenarioError, load_scenario
+from studies.scenario_file import read_file
+
+POLICY_KEYS = ("name", "path", *TASKS)
 
 
 @dataclass(frozen=True)
@@ -48,57 +52,66 @@ class Sweep:
         return [(s, p) for s in self.scenarios for p in self.policies]
 
 
-def _parse_policy(src: _Src, key: str, v: Any, tasks: set[str]) -> PolicyRef:
-    if isinstance(v, str):
-        if not v:
-            raise src.error(key, 'expected "expert" or a checkpoint path, got an empty string')
-        return PolicyRef(name=v, path=v)
-    if not isinstance(v, dict):
-        raise src.error(key, f'expected "expert", a checkpoint path or a table {{name = ..., <task> = path}}, got {_show(v)}')
-    per_task = tuple((t, _string(src, f"{key}.{t}", v[t])) for t in TASKS if t in v)
-    path = _string(src, f"{key}.path", v["path"]) if "path" in v else None
-    missing = sorted(t for t in tasks if path is None and t not in dict(per_task))
-    if missing:
-        raise src.error(key, f"no checkpoint for task(s) {', '.join(missing)} used by this sweep; give `path` or one per task")
-    default_name = path if path is not None else "policy"
-    return PolicyRef(name=_string(src, f"{key}.name", v.get("name", default_name)), path=path, per_task=per_task)
+class _Policy:
+    """Parser of one `policies` entry (dataio.typed_toml): "expert", a checkpoint path, or a table
+    {name = ..., path = ..., <task> = path}."""
+
+    def describe(self, typ: Any = None) -> str:
+        return '"expert", a checkpoint path or a table {name = ..., <task> = path}'
+
+    def parse(self, value: Any, typ: Any, where: Origin, error: type[Exception]) -> PolicyRef:
+        if isinstance(value, str):
+            if not value:
+                raise fail(where, error, 'expected "expert" or a checkpoint path, got an empty string')
+            return PolicyRef(name=value, path=value)
+        if not isinstance(value, dict):
+            raise fail(where, error, f"expected {self.describe()}, got {show(value)}")
+        check_keys(value, POLICY_KEYS, where, error)
+        table = coerce(value, dict[str, str], where, error)
+        path = table.get("path")
+        return PolicyRef(name=table.get("name", path if path is not None else "policy"), path=path,
+                         per_task=tuple((t, table[t]) for t in TASKS if t in table))
+
+
+@dataclass(frozen=True, kw_only=True)
+class _SweepFile:
+    """A sweep file as written: the schema the loader reads."""
+
+    name: str | None = None  # default: the file's stem
+    description: str = ""
+    scenarios: Annotated[tuple[str, ...], NonEmpty("paths or globs")]
+    policies: Annotated[tuple[Annotated[PolicyRef, _Policy()], ...], NonEmpty("policies")]
+    episodes: int | None = field(default=None, metadata={"ge": 1, "le": 100_000})
+
+
+SWEEP_KEYS: dict[str, tuple[str, ...]] = {"": table_keys(_SweepFile),
+                                          "policies[]": POLICY_KEYS}
 
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; its scenario paths/globs are relative to the sweep file.
     Policy checkpoint paths are kept as written (the runner resolves them). Raises ScenarioError."""
     path = Path(path)
-    raw = _read_toml(path)
-    _check_keys(path, raw, SWEEP_KEYS)
-    src = _Src(path, {})
-    for req in ("scenarios", "policies"):
-        if req not in raw:
-            raise ScenarioError(path, req, "required key is missing")
-    pats = raw["scenarios"]
-    if not isinstance(pats, list) or not pats:
-        raise src.error("scenarios", f"expected a non-empty list of paths or globs, got {_show(pats)}")
+    top = Origin(path)
+    raw = from_table(_SweepFile, read_file(path, "sweep file"), top, ScenarioError)
     files: list[Path] = []
-    for j, pat in enumerate(pats):
-        pat = _string(src, f"scenarios[{j}]", pat)
+    for j, pat in enumerate(raw.scenarios):
         hits = sorted(glob.glob(str(path.parent / pat)))
         if not hits:
-            raise src.error(f"scenarios[{j}]", f"{pat!r} matches no file (relative to {path.parent})")
+            raise fail(top.at("scenarios").item(j), ScenarioError, f"{pat!r} matches no file (relative to {path.parent})")
         files.extend(Path(h) for h in hits if Path(h) not in files)
-    episodes = raw.get("episodes")
-    if episodes is not None:
-        episodes = _integer(src, "episodes", episodes, 1, 100_000)
     scenarios = tuple(load_scenario(f) for f in files)
-    if episodes is not None:
-        scenarios = tuple(s.with_episodes(episodes) for s in scenarios)
-    pols = raw["policies"]
-    if not isinstance(pols, list) or not pols:
-        raise src.error("policies", f"expected a non-empty list, got {_show(pols)}")
+    if raw.episodes is not None:
+        scenarios = tuple(s.with_episodes(raw.episodes) for s in scenarios)
     tasks = {s.task for s in scenarios}
-    policies = tuple(_parse_policy(src, f"policies[{j}]", p, tasks) for j, p in enumerate(pols))
-    names = [p.name for p in policies]
+    for j, p in enumerate(raw.policies):
+        missing = sorted(t for t in tasks if p.path is None and t not in dict(p.per_task))
+        if missing:
+            raise fail(top.at("policies").item(j), ScenarioError, f"no checkpoint for task(s) {', '.join(missing)} "
+                       "used by this sweep; give `path` or one per task")
+    names = [p.name for p in raw.policies]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise src.error("policies", f"policy names must be unique; repeated: {', '.join(dup)} (set `name`)")
-    return Sweep(path=path, name=_string(src, "name", raw.get("name", path.stem)),
-                 description=_string(src, "description", raw.get("description", "")),
-                 scenarios=scenarios, policies=policies, episodes=episodes)
+        raise fail(top.at("policies"), ScenarioError, f"policy names must be unique; repeated: {', '.join(dup)} (set `name`)")
+    return Sweep(path=path, name=raw.name if raw.name is not None else path.stem, description=raw.description,
+                 scenarios=scenarios, policies=raw.policies, episodes=raw.episodes)

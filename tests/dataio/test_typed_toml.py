@@ -53,7 +53,7 @@ def test_a_valid_table_is_typed_and_defaults_are_filled():
     ({"rate_hz": 10, "camera": 1.5}, ["camera: expected an integer or a string, got 1.5"]),
     ({"rate_hz": 10, "offsets": {"j1": "x"}}, ["offsets.j1: expected a number, got 'x'"]),
     ({"rate_hz": 10, "link": 3}, ["robot.toml: link: expected a table of keys, got 3"]),
-    ({"rate_hz": 10, "link": {"kind": "can"}}, ["link.kind: 'can' is not allowed; allowed: none, zmq"]),
+    ({"rate_hz": 10, "link": {"kind": "can"}}, ["link.kind: 'can' is not allowed; allowed: 'none', 'zmq'"]),
     ({"rate_hz": 10, "link": {"port": 5}}, ["robot.toml: link: unknown key 'port'"]),
 ])
 def test_bad_values_name_the_file_and_the_key(table, fragments):

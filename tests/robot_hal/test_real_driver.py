@@ -112,7 +112,7 @@ def test_spec_comes_from_the_urdf(tmp_path):
         ('control_rate_hz = "10"\n', ["control_rate_hz: expected a number", "got '10'"]),
         ("servo_rate_hz = true\n", ["servo_rate_hz: expected a number", "got True"]),
         ("[cameras]\nleft = 1.5\n", ["cameras.left: expected an integer or a string", "got 1.5"]),
-        ('[transport]\nkind = "can"\n', ["transport.kind: 'can' is not allowed", "none, zmq, ros2, tcp"]),
+        ('[transport]\nkind = "can"\n', ["transport.kind: 'can' is not allowed", "'none', 'zmq', 'ros2', 'tcp'"]),
         ("control_rate_hz = -1.0\n", ["control_rate_hz: -1.0 is out of range; allowed: > 0"]),
         ("control_rate_hz = 7.0\n", ["servo_rate_hz / control_rate_hz must be a whole number"]),
         ('calibration = "nope.toml"\n', ["'calibration' points to", "nope.toml", "does not exist"]),

@@ -135,7 +135,7 @@ BAD = [
      ["'checker'", "'stripes'"]),
     ("missing task", {"s.toml": "episodes = 3\n"}, "s.toml", "task", ["required key is missing"]),
     ("bad TOML syntax", {"s.toml": 'task = "place_coffee"\nepisodes = 3\nseed = = 4\n'}, "s.toml", None,
-     ["invalid TOML", "line 3"]),
+     ["not valid TOML", "line 3"]),
     ("value error in the parent names the parent",
      {"child.toml": 'extends = "parent.toml"\nepisodes = 3\n', "parent.toml": MINIMAL + "[lighting]\nintensity = 3.0\n"},
      "parent.toml", "lighting.intensity", ["out of range", "0.0..2.0"]),
@@ -157,7 +157,7 @@ def test_bad_scenario_files_give_clear_errors(tmp_path, files, where, key, parts
 
 
 def test_unreadable_file_is_a_scenario_error(tmp_path):
-    with pytest.raises(ScenarioError, match="cannot read"):
+    with pytest.raises(ScenarioError, match="missing.toml: scenario file not found"):
         load_scenario(tmp_path / "missing.toml")
 
 
