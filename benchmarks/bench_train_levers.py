@@ -27,19 +27,26 @@ from msarnn.config import recipe  # noqa: E402
 from msarnn.loss import msarnn_loss  # noqa: E402
 from msarnn.train import build_model  # noqa: E402
 
-VARIANTS = {  # name: (bf16, compile, channels_last, flush_denormal)
-    "bf16 eager (the recipe until 2026-12-15)": (True, False, False, False),
-    "fp32 eager": (False, False, False, False),
-    "bf16 eager + flush denormal": (True, False, False, True),
-    "bf16 eager + channels-last input": (True, False, True, False),
-    "fp32 + torch.compile": (False, True, False, False),
-    "bf16 + torch.compile (the recipe now)": (True, True, False, False),
+VARIANTS = {  # name: (bf16, compile, channels_last, flush_denormal, batchnorm)
+    "bf16 eager (the recipe until 2026-12-15)": (True, False, False, False, True),
+    "fp32 eager": (False, False, False, False, True),
+    "bf16 eager + flush denormal": (True, False, False, True, True),
+    "bf16 eager + channels-last input": (True, False, True, False, True),
+    "fp32 + torch.compile": (False, True, False, False, True),
+    "bf16 + torch.compile (the recipe now)": (True, True, False, False, True),
+    "bf16 + compile + channels-last input": (True, True, True, False, True),
+    "bf16 + compile, BatchNorm removed (cost probe)": (True, True, False, False, False),
 }
 
 
-def make_step(bf16: bool, compile_: bool, channels_last: bool, B: int, T: int, H: int, W: int, seed: int = 0):
+def make_step(bf16: bool, compile_: bool, channels_last: bool, batchnorm: bool, B: int, T: int, H: int, W: int,
+              seed: int = 0):
+    """One training step's closure. ``batchnorm=False`` swaps every BatchNorm2d for an identity: not a
+    recipe (the model would train differently), only a probe of what the normalisation passes cost."""
     cfg = recipe("cpu")
     model = build_model(cfg)
+    if not batchnorm:
+        _strip_batchnorm(model)
     model.set_bf16(bf16)
     model.train()
     if compile_:
@@ -64,6 +71,14 @@ def make_step(bf16: bool, compile_: bool, channels_last: bool, B: int, T: int, H
     return step
 
 
+def _strip_batchnorm(module: torch.nn.Module) -> None:
+    for name, child in module.named_children():
+        if isinstance(child, torch.nn.BatchNorm2d):
+            setattr(module, name, torch.nn.Identity())
+        else:
+            _strip_batchnorm(child)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=6)
@@ -73,9 +88,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     steps, compile_s = {}, {}
-    for name, (bf16, comp, cl, denorm) in VARIANTS.items():
+    for name, (bf16, comp, cl, denorm, bn) in VARIANTS.items():
         torch.set_flush_denormal(denorm)
-        fn = make_step(bf16, comp, cl, args.batch, args.window, 32, 64)
+        fn = make_step(bf16, comp, cl, bn, args.batch, args.window, 32, 64)
         t0 = time.perf_counter()
         fn()
         fn()

@@ -45,8 +45,9 @@ def add_collect(sub) -> None:
     p.add_argument("--seed", type=count(0), default=0, help="collection seed; attempt a uses world seed f(seed, a)")
     p.add_argument("--start-distance", type=number(0.0, 2.0, " m"), default=0.5,
                    help="metres behind the working pose (default 0.5)")
-    p.add_argument("--placements", choices=("taught", "fixed"), default="taught",
+    p.add_argument("--placements", default="taught",
                    help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
+                        "continuous = a seeded uniform draw over the taught range [-5, +5] cm per attempt; "
                         "fixed = always the nominal place (the layout before 2026-12-15)")
     p.set_defaults(func=_cmd_collect)
 

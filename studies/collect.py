@@ -5,7 +5,10 @@ taught lateral start `TAUGHT_LATERAL[a % 3]` at `start_distance` (0.5 m), with t
 the taught placement `TAUGHT_PLACEMENT[(a // 3) % 3]` (a lateral offset, independent of the start:
 3 starts × 3 placements, so 54 episodes are 6 of each pair, each with the task's own jitter on
 top), with world seed `episode_seed(seed, a)`. `placements="fixed"` keeps every object at its
-nominal place (the layout of datasets collected before 2026-12-15). Each episode also records the
+nominal place (the layout of datasets collected before 2026-12-15); `placements="continuous"` keeps the
+three taught starts but draws each attempt's object offset uniformly over the taught range
+[−5, +5] cm (seeded by the collection seed and the attempt), so no scene cue but the object itself
+tells where it is — the start/placement confound of three discrete placements removed. Each episode also records the
 image positions of the task's keypoints (`keypoints_px`, twin-only) at every observation. Successful attempts (final stage reached) are written as
 `DIR/episode_{a:06d}.npz` (dataio.dataset, atomic); every attempt — kept or not — is appended to
 `DIR/attempts.jsonl` (flushed) so failures are counted and reported. The dataset is the N
@@ -40,16 +43,24 @@ from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfi
 from studies.jobs import append_record, executor, run_jobs
 
 HORIZON = 150
-PLACEMENTS = ("taught", "fixed")
+PLACEMENTS = ("taught", "fixed", "continuous")
 
 
-def attempt_layout(attempt: int, placements: str = "taught") -> tuple[float, float]:
-    """(lateral start offset, lateral object offset) [m] of attempt `attempt`: 3 starts × 3 placements."""
+def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
+    """(lateral start offset, lateral object offset) [m] of attempt `attempt`: the 3 taught starts crossed
+    with 3 taught placements ("taught"), the nominal place ("fixed"), or a uniform draw over the taught
+    placement range seeded by (`seed`, `attempt`) ("continuous")."""
     if placements not in PLACEMENTS:
         raise ValueError(f"placements {placements!r}: allowed {list(PLACEMENTS)}")
     n = len(TAUGHT_LATERAL)
     lateral = TAUGHT_LATERAL[attempt % n]
-    placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)] if placements == "taught" else 0.0
+    if placements == "taught":
+        placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)]
+    elif placements == "continuous":
+        rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x91ACE]))
+        placement = float(rng.uniform(min(TAUGHT_PLACEMENT), max(TAUGHT_PLACEMENT)))
+    else:
+        placement = 0.0
     return lateral, placement
 
 
@@ -107,7 +118,7 @@ def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance
 
     t0 = time.perf_counter()
     wseed = episode_seed(seed, attempt)
-    lateral, placement = layout if layout is not None else attempt_layout(attempt, placements)
+    lateral, placement = layout if layout is not None else attempt_layout(attempt, placements, seed)
     cfg = TaskConfig(start_distance=start_distance, lateral_offset=lateral, object_offset=(0.0, placement))
     lefts, rights, motors, targets, stages = [], [], [], [], []
 

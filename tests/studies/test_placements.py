@@ -19,6 +19,29 @@ def test_collection_crosses_three_starts_with_three_placements():
         attempt_layout(0, "random")
 
 
+def test_continuous_placements_are_seeded_uniform_draws_over_the_taught_range():
+    layout = [attempt_layout(a, "continuous", seed=0) for a in range(54)]
+    lo, hi = min(TAUGHT_PLACEMENT), max(TAUGHT_PLACEMENT)
+    places = np.array([p for _, p in layout])
+    assert ((places >= lo) & (places <= hi)).all()
+    assert len(set(places.round(6))) == 54  # no two attempts share a placement
+    assert {s for s, _ in layout} == set(TAUGHT_LATERAL)  # the starts stay the taught ones
+    # independent of the start: every start sees placements on both sides of the nominal place
+    for start in TAUGHT_LATERAL:
+        mine = [p for s, p in layout if s == start]
+        assert min(mine) < -0.01 and max(mine) > 0.01
+    assert layout == [attempt_layout(a, "continuous", seed=0) for a in range(54)]  # same seed, same layout
+    assert layout != [attempt_layout(a, "continuous", seed=1) for a in range(54)]
+
+
+def test_collect_names_the_allowed_placements(tmp_path):
+    from dataio.errors import InputError
+    from studies.collect import collect
+
+    with pytest.raises(InputError, match="continuous"):
+        collect("take_kettle", 1, tmp_path / "d", placements="random", quiet=True)
+
+
 def test_task_config_checks_the_object_offset():
     assert TaskConfig(object_offset=[0, 0.05]).object_offset == (0.0, 0.05)
     with pytest.raises(ValueError, match="object_offset"):
