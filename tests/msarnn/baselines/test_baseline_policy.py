@@ -86,7 +86,7 @@ def test_act_ensemble_weights_favour_the_oldest_prediction(tmp_path):
     first = policy.step(_obs(0))
     chunk0 = policy._chunks[0][1]
     second = policy.step(_obs(1)).target     # with a huge k the oldest chunk's entry for t = 1 wins
-    np.testing.assert_allclose(second, policy._target(chunk0[1]), atol=1e-6)
+    np.testing.assert_allclose(second, policy.motor_out(chunk0[1]), atol=1e-6)
     assert first.info["ensembled"] == 1
 
 
@@ -115,3 +115,25 @@ def test_the_act_ap_policy_needs_its_frozen_msa_weights(tmp_path):
     save_checkpoint(tmp_path / "ap", model, norm, step=1, train_config=tiny_baseline_config("act_ap"))
     policy = ACTPolicy.from_checkpoint(tmp_path / "ap", threads=None)
     torch.testing.assert_close(policy.model.attention_points(left, left), ref)
+
+
+@pytest.mark.parametrize("variant", sorted(POLICIES))
+def test_a_baseline_carries_its_training_rate_and_a_robot_at_another_rate_is_refused(variant, tmp_path):
+    from robot_hal.loop import run_episode
+
+    cls, make = POLICIES[variant]
+    cfg = make()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        model = build_model(cfg)
+    norm = MotorNormalizer(mean=np.zeros(13, np.float32), std=np.full(13, 0.5, np.float32), base_frame="start")
+    path = save_checkpoint(tmp_path / "ckpt", model, norm, step=1, train_config=tiny_baseline_config(cfg.variant),
+                           data={"task": "take_kettle", "control_rate_hz": 15.0})
+    policy = cls.from_checkpoint(path, threads=None)
+    assert policy.control_rate_hz == 15.0 and policy.control_rate_note is None
+
+    class TenHz:  # what run_episode asks of a robot before anything moves
+        control_period = 0.1
+
+    with pytest.raises(ValueError, match="trained at 15 Hz but the robot runs at 10 Hz"):
+        run_episode(TenHz(), policy, 3)
