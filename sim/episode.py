@@ -17,7 +17,7 @@ loop calls the policy) and by `studies.envs` (a Gymnasium caller owns the loop a
     obs, res, flags = steps.step(target)       # robot.command(target) -> task.update() -> observe()
 
 `scenario_world(spec, render)` builds the World of one scenario episode (`studies.scenario.EpisodeSpec`),
-the same for the sweep runner (`studies.rollout`) and the Gymnasium environments.
+the same for the episode runner of sweeps and collection (`studies.rollout`) and the Gymnasium environments.
 """
 from __future__ import annotations
 
@@ -77,12 +77,13 @@ class TaskSteps:
         return self.world.robot.observe(), res, flags
 
 
-def scenario_world(spec, render: bool = True) -> World:
-    """The World of one scenario episode: its task seed, start, target settings and visual conditions."""
+def scenario_world(spec, render: bool = True, visuals: bool = True) -> World:
+    """The World of one scenario episode: its task seed, start, target settings and visual conditions
+    (`visuals=False`: the plain twin scene, in which demonstrations are collected)."""
     from sim.tasks import TaskConfig
 
     return World(WorldConfig(task=spec.task, seed=spec.seed, task_config=TaskConfig(**spec.task_config_kwargs()),
-                             visual=spec, render=render))
+                             visual=spec if visuals else None, render=render))
 
 
 def run_task_episode(world: World, policy: Policy, horizon: int, on_step: Callable | None = None) -> TaskEpisode:

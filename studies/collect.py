@@ -23,6 +23,12 @@ than asked for, is refused before anything runs.
 
 As in the paper, demonstrations come from the taught starts and the nominal condition only: visual
 disturbances, unseen starts and longer start distances are for evaluation, never training data.
+
+How it runs: an attempt is an `Attempt` = episode spec (a scenario-like `EpisodeSpec`: task, world
+seed, start, placement; `attempt_spec`) × policy ("expert", or studies.dagger's learner-then-expert)
+× recorder (`EpisodeWriter`: what is written per step). `run_attempts` puts attempts on the job loop
+that sweeps use (studies.jobs.run_jobs, a process pool), and each runs in the one episode runner,
+studies.rollout.run_scenario_episode; studies.dagger uses the same loop with its own attempts.
 """
 from __future__ import annotations
 
@@ -30,9 +36,9 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -41,6 +47,7 @@ from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
 from studies.jobs import append_record, executor, run_jobs
+from studies.scenario import EpisodeSpec
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous")
@@ -64,18 +71,6 @@ def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> t
     return lateral, placement
 
 
-class _KeypointRecorder:
-    """Wraps a policy: records the task keypoints' image positions at every observation it is given."""
-
-    def __init__(self, policy, world) -> None:
-        self.policy, self.world, self.rows = policy, world, []
-
-    def reset(self) -> None:
-        self.policy.reset()
-
-    def step(self, obs):
-        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
-        return self.policy.step(obs)
 ATTEMPTS_FILE = "attempts.jsonl"
 SETTINGS_FILE = "collect.json"
 
@@ -94,69 +89,136 @@ def package_version() -> str:
         return "0+unknown"
 
 
+def attempt_spec(task: str, index: int, seed: int, start_distance: float, lateral: float, placement: float,
+                 horizon: int = HORIZON) -> EpisodeSpec:
+    """The episode of attempt `index` as a scenario episode: the task's nominal jitter, world seed
+    `episode_seed(seed, index)`, the given lateral start and object offset [m]."""
+    nominal = TaskConfig()
+    return EpisodeSpec(scenario="collect", label="nominal", task=task, episode=index, seed=episode_seed(seed, index),
+                       horizon=horizon, start_distance=start_distance, lateral_offset=lateral, start_kind="range",
+                       start_index=-1, position_jitter=nominal.position_jitter, yaw_jitter=nominal.yaw_jitter,
+                       size_scale=nominal.size_scale, placement=placement)
+
+
+class _KeypointRecorder:
+    """Wraps a policy: records the task keypoints' image positions at every observation it is given."""
+
+    def __init__(self, policy, world, rows: list) -> None:
+        self.policy, self.world, self.rows = policy, world, rows
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def step(self, obs):
+        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
+        return self.policy.step(obs)
+
+
 @dataclass(frozen=True)
-class AttemptResult:
-    attempt: int
-    seed: int
-    success: bool
-    stages: dict
-    n_clipped: int
-    n_refused: int
-    wall_s: float
+class EpisodeWriter:
+    """The recorder of a collection attempt (studies.rollout): both images, the motor vector, the
+    commanded target and the stage flags after every step, and the task keypoints' image positions at
+    every observation; written as `out_dir/episode_{index:06d}.npz` (dataio.dataset, atomic) when the
+    episode succeeds, with `extra_meta` merged into its metadata."""
+
+    out_dir: str
+    index: int
+    collection_seed: int
+    extra_meta: dict = field(default_factory=dict)
+
+    def open(self, world) -> "_Recording":
+        return _Recording(self, world)
 
 
-def run_attempt(task: str, attempt: int, seed: int, out_dir: str, start_distance: float = 0.5,
-                horizon: int = HORIZON, placements: str = "taught", layout: tuple[float, float] | None = None,
-                make_policy: Callable | None = None, extra_meta: dict | None = None) -> AttemptResult:
-    """Run one expert attempt (rendering on); write its episode file when it succeeds.
+class _Recording:
+    """One episode's rows for an EpisodeWriter (the recorder protocol of studies.rollout)."""
 
-    `layout` (lateral start, lateral object offset) [m] replaces `attempt_layout`; `make_policy(world)`
-    replaces the task's expert (studies.dagger: the learner, then the expert); `extra_meta` is merged
-    into the episode's metadata."""
-    from sim.episode import run_task_episode
-    from sim.world import World, WorldConfig
+    def __init__(self, writer: EpisodeWriter, world) -> None:
+        self.writer, self.world = writer, world
+        self.lefts, self.rights, self.motors, self.targets, self.stages, self.keypoints = [], [], [], [], [], []
 
-    t0 = time.perf_counter()
-    wseed = episode_seed(seed, attempt)
-    lateral, placement = layout if layout is not None else attempt_layout(attempt, placements, seed)
-    cfg = TaskConfig(start_distance=start_distance, lateral_offset=lateral, object_offset=(0.0, placement))
-    lefts, rights, motors, targets, stages = [], [], [], [], []
+    def wrap(self, policy) -> _KeypointRecorder:
+        return _KeypointRecorder(policy, self.world, self.keypoints)
 
-    def record(t, obs, action, res, flags):
-        lefts.append(obs.left)
-        rights.append(obs.right)
-        motors.append(obs.motor)
-        targets.append(action.target)
-        stages.append(flags)
+    def on_step(self, t, obs, action, res, flags) -> None:
+        self.lefts.append(obs.left)
+        self.rights.append(obs.right)
+        self.motors.append(obs.motor)
+        self.targets.append(action.target)
+        self.stages.append(flags)
 
-    with World(WorldConfig(task=task, seed=wseed, task_config=cfg)) as world:
-        policy = make_policy(world) if make_policy is not None else world.task.make_expert()
-        expert = _KeypointRecorder(policy, world)
-        ep = run_task_episode(world, expert, horizon, on_step=record)
-        settings = world.task.settings()
-        rate_hz = 1.0 / world.robot.control_period  # the rate the robot ran at, as the dataset records it
-    if ep.success:
+    def close(self, ep) -> None:
+        if not ep.success:
+            return
+        w, world = self.writer, self.world
         meta = {
             "schema_version": SCHEMA_VERSION,
             "package_version": package_version(),
-            "task": task,
-            "seed": wseed,
-            "collection_seed": seed,
-            "attempt": attempt,
+            "task": world.task.name,
+            "seed": world.config.seed,
+            "collection_seed": w.collection_seed,
+            "attempt": w.index,
             "stage_names": list(ep.stage_names),
-            "control_rate_hz": rate_hz,
-            "task_settings": settings,
+            "control_rate_hz": 1.0 / world.robot.control_period,  # the rate the robot ran at
+            "task_settings": world.task.settings(),
             "success": True,
             "condition": "nominal",
-            **(extra_meta or {}),
+            **w.extra_meta,
         }
         write_episode(
-            episode_path(out_dir, attempt),
-            Episode(np.stack(lefts), np.stack(rights), np.stack(motors), np.stack(targets), np.stack(stages), meta,
-                    keypoints_px=np.stack(expert.rows).astype(np.float32)),
+            episode_path(w.out_dir, w.index),
+            Episode(np.stack(self.lefts), np.stack(self.rights), np.stack(self.motors), np.stack(self.targets),
+                    np.stack(self.stages), meta, keypoints_px=np.stack(self.keypoints).astype(np.float32)),
         )
-    return AttemptResult(attempt, wseed, ep.success, ep.stages(), ep.log.n_clipped, ep.log.n_refused,
-                         time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One collection attempt as a job: `spec` (the episode) × `policy` ("expert", or an object that
+    builds one in the worker, studies.dagger.Takeover) × `recorder`; `index` keys it in the attempts
+    log and `log` adds fields to its line there."""
+
+    index: int
+    spec: EpisodeSpec
+    recorder: EpisodeWriter
+    policy: Any = "expert"
+    log: dict = field(default_factory=dict)
+
+
+def run_attempt(attempt: Attempt) -> dict:
+    """Run one attempt (in a worker) with the one episode runner; returns its attempts-log record."""
+    from studies.rollout import run_scenario_episode
+
+    rec = run_scenario_episode(attempt.spec, attempt.policy, recorder=attempt.recorder, visuals=False)
+    return {"attempt": attempt.index, "seed": attempt.spec.seed, "success": rec["success"], "stages": rec["stages"],
+            "n_clipped": rec["clipped"], "n_refused": rec["refused"], "wall_s": rec["duration_s"], **attempt.log}
+
+
+def run_attempts(make_attempt: Callable[[int], Attempt], done: dict[int, bool], episodes: int, max_attempts: int,
+                 log_path: Path, workers: int, bar) -> None:
+    """Attempts 0, 1, ... (up to `max_attempts`) not yet in `done`, on the sweeps' job loop
+    (studies.jobs), while the recorded successes plus the running attempts fall short of `episodes`;
+    each result goes into `done` and, at once, into `log_path` (so a killed run resumes)."""
+    attempts = iter(range(max_attempts))
+
+    def next_job(running: int):
+        if sum(done.values()) + running >= episodes:
+            return None
+        a = next((a for a in attempts if a not in done), None)
+        return None if a is None else (run_attempt, (make_attempt(a),), a)
+
+    pool, workers = executor("pool", max(1, workers))
+    with open(log_path, "a") as log, pool:
+        def done_(a: int, rec: dict) -> None:
+            done[a] = rec["success"]
+            append_record(log, rec)
+            if rec["success"]:
+                bar.set_postfix_str(f"attempt {a} ok ({rec['wall_s']:.1f}s)", refresh=False)
+                bar.update(1)
+            else:  # shown at once: failures are rare and worth a line
+                bar.set_postfix_str(f"attempt {a} FAILED {rec['stages']}")
+
+        run_jobs(pool, next_job, done_, in_flight=workers)
 
 
 def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
@@ -244,34 +306,14 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     kept_before = {a for a, ok in done.items() if ok}
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
 
-    def successes() -> int:
-        return sum(1 for ok in done.values() if ok)
-
-    bar = progress(episodes, f"collect {task}", initial=min(successes(), episodes), unit="ep", disable=quiet)
+    bar = progress(episodes, f"collect {task}", initial=min(sum(done.values()), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
-    attempts = iter(range(max_attempts))
 
-    def next_job(running: int):
-        # keep the pool busy while recorded + running attempts might still fall short of `episodes`
-        if successes() + running >= episodes:
-            return None
-        a = next((a for a in attempts if a not in done), None)
-        if a is None:
-            return None
-        return run_attempt, (task, a, seed, str(out), start_distance, HORIZON, placements), a
+    def make_attempt(a: int) -> Attempt:
+        spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
+        return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
 
-    pool, workers = executor("pool", max(1, workers))
-    with open(out / ATTEMPTS_FILE, "a") as log, pool:
-        def done_(_attempt: int, r: AttemptResult) -> None:
-            done[r.attempt] = r.success
-            append_record(log, r.__dict__)
-            if r.success:
-                bar.set_postfix_str(f"attempt {r.attempt} ok ({r.wall_s:.1f}s)", refresh=False)
-                bar.update(1)
-            else:  # shown at once: failures are rare and worth a line
-                bar.set_postfix_str(f"attempt {r.attempt} FAILED {r.stages}")
-
-        run_jobs(pool, next_job, done_, in_flight=workers)
+    run_attempts(make_attempt, done, episodes, max_attempts, out / ATTEMPTS_FILE, workers, bar)
     bar.close()
     # the dataset is the `episodes` successful attempts with the smallest indices
     kept = sorted(a for a, ok in done.items() if ok)

@@ -20,8 +20,10 @@ The output folder is the aggregate dataset D ∪ D_1: the demonstrations of `--d
 or copies across file systems, under their own names) plus the kept DAgger episodes
 `episode_{100000 + a:06d}.npz`. Disturbances never enter it: the nominal condition only, as in
 collection. Resumable like `msarnn collect`: attempts are logged to `dagger_attempts.jsonl` (flushed),
-and a restart with the same arguments skips what is recorded. World seeds: `episode_seed(seed, a)`
+and a restart with the same arguments skips what is recorded. World seeds: `episode_seed(seed, 100000 + a)`
 (studies.collect) with the dagger seed (default 1, so the worlds differ from the demonstrations' seed 0).
+Each attempt is a collection `Attempt` (episode spec × `Takeover` policy × episode writer) on the same
+job loop as collection and sweeps (studies.collect.run_attempts), one worker.
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +41,7 @@ from dataio.dataset import DatasetError, episode_path, list_episodes, load_episo
 from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
-from studies.collect import HORIZON, SETTINGS_FILE, run_attempt
-from studies.jobs import append_record
+from studies.collect import HORIZON, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, run_attempts
 
 DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
 ATTEMPTS_FILE = "dagger_attempts.jsonl"
@@ -80,12 +82,21 @@ class TakeoverPolicy:
         return actor.step(obs)
 
 
-def _learner_factory(policy_ref: str, takeover_step: int):
-    def make(world):
+@dataclass(frozen=True)
+class Takeover:
+    """The policy of a DAgger attempt, built in the worker (studies.rollout): the `learner` (a policy
+    reference) for steps 0 … step−1, then the task's expert (TakeoverPolicy)."""
+
+    learner: str
+    step: int
+
+    def make(self, world, base: Path | None = None) -> TakeoverPolicy:
         from studies.policies import make_policy
 
-        return TakeoverPolicy(make_policy(policy_ref, world), world.task.make_expert(), takeover_step)
-    return make
+        return TakeoverPolicy(make_policy(self.learner, world, base), world.task.make_expert(), self.step)
+
+    def __str__(self) -> str:
+        return f"{self.learner}, then the expert from step {self.step}"
 
 
 def _check_demos(demos: Path, task: str) -> list[Path]:
@@ -176,24 +187,17 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
     bar = progress(episodes, f"dagger {task}", initial=min(kept(), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
-    with open(out / ATTEMPTS_FILE, "a") as log:
-        for a in range(max_attempts):
-            if kept() >= episodes:
-                break
-            if a in done:
-                continue
-            lateral, placement, k = dagger_layout(a, seed, (lo, hi))
-            r = run_attempt(task, DAGGER_OFFSET + a, seed, str(out), start_distance, HORIZON,
-                            layout=(lateral, placement), make_policy=_learner_factory(str(policy), k),
-                            extra_meta={"source": "dagger", "learner": str(policy), "label_from": k + 1,
-                                        "takeover_step": k, "lateral_offset": lateral, "object_offset": placement,
-                                        "condition": "nominal"})
-            done[a] = r.success
-            append_record(log, {"attempt": a, "success": r.success, "takeover_step": k, "lateral": lateral,
-                                "placement": placement, "stages": r.stages, "wall_s": r.wall_s})
-            bar.set_postfix_str(f"attempt {a} {'ok' if r.success else 'expert failed'} (k={k})", refresh=False)
-            if r.success:
-                bar.update(1)
+
+    def make_attempt(a: int) -> Attempt:
+        lateral, placement, k = dagger_layout(a, seed, (lo, hi))
+        index = DAGGER_OFFSET + a
+        meta = {"source": "dagger", "learner": str(policy), "label_from": k + 1, "takeover_step": k,
+                "lateral_offset": lateral, "object_offset": placement, "condition": "nominal"}
+        return Attempt(a, attempt_spec(task, index, seed, start_distance, lateral, placement),
+                       EpisodeWriter(str(out), index, seed, meta), policy=Takeover(str(policy), k),
+                       log={"takeover_step": k, "lateral": lateral, "placement": placement})
+
+    run_attempts(make_attempt, done, episodes, max_attempts, out / ATTEMPTS_FILE, 1, bar)
     bar.close()
     summary = {"task": task, "demonstrations": n_demos, "dagger_kept": kept(), "requested": episodes,
                "dagger_failed": sorted(a for a, ok in done.items() if not ok), "wall_s": round(time.perf_counter() - t0, 1),

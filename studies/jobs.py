@@ -1,4 +1,5 @@
-"""The resumable job loop that sweeps (studies.sweep) and collection (studies.collect) share.
+"""The resumable job loop that sweeps (studies.sweep) and collection (studies.collect, and studies.dagger
+through it) share.
 
     with executor(backend, workers, address) as pool, open(log_path, "a") as log:
         run_jobs(pool, next_job, lambda tag, rec: append_record(log, rec), in_flight=2 * workers)

@@ -7,8 +7,17 @@
 
 The loop is the one every policy and robot shares (`robot_hal.loop.run_episode` via
 `sim.episode.run_task_episode`): observe → policy → safety → ruckig servo → twin, at 10 Hz.
-A policy reference is "expert" (the task's scripted expert, privileged state) or a checkpoint path of
-any registered policy kind (`studies.policies`; one CPU thread, loaded once per process).
+A policy reference is "expert" (the task's scripted expert, privileged state), a checkpoint path of
+any registered policy kind (`studies.policies`; one CPU thread, loaded once per process), or an
+object with `make(world, base)` that builds one in the worker (studies.dagger.Takeover: the learner,
+then the expert).
+
+This is the one episode runner: sweeps call it per (scenario episode × policy), collection per
+(attempt spec × expert × recorder) with a `recorder` (studies.collect.EpisodeWriter: what is written
+per step) and `visuals=False` (demonstrations are recorded in the plain twin scene). A recorder has
+`open(world)` → a live recording with `wrap(policy)` (to see each observation the policy is given),
+`on_step(t, obs, action, result, flags)` after each control step and `close(episode)` at the end,
+while the world still exists.
 """
 from __future__ import annotations
 
@@ -23,10 +32,11 @@ from studies.scenario import EpisodeSpec
 TRACE_KEYS = ("points_left", "points_right", "h_motor")
 
 
-def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | None = None,
+def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None = None,
                          video_path: str | Path | None = None, base: Path | None = None,
-                         trace_path: str | Path | None = None) -> dict:
+                         trace_path: str | Path | None = None, recorder=None, visuals: bool = True) -> dict:
     """Run one scenario episode with one policy; returns the episode record (docs/scenarios.md).
+    `recorder` and `visuals`: the module docstring (collection).
 
     `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
     target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
@@ -41,12 +51,18 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
     closest = [float("inf")]  # nearest approach of the TCP to the task's keypoints (what the expert acts on)
 
     # the scripted expert reads privileged state, not images: skip rendering unless a video is wanted
-    render = needs_images(policy_ref) or video_path is not None
-    with scenario_world(spec, render=render) as world:
-        policy = make_policy(policy_ref, world, base)
+    builds_itself = not isinstance(policy_ref, str)
+    render = builds_itself or needs_images(policy_ref) or video_path is not None or recorder is not None
+    with scenario_world(spec, render=render, visuals=visuals) as world:
+        policy = policy_ref.make(world, base) if builds_itself else make_policy(policy_ref, world, base)
+        recording = recorder.open(world) if recorder is not None else None
+        if recording is not None:
+            policy = recording.wrap(policy)
         rate_hz = 1.0 / world.robot.control_period  # the video plays at the rate the robot ran
 
         def on_step(t, obs, action, res, flags):
+            if recording is not None:
+                recording.on_step(t, obs, action, res, flags)
             pos = np.asarray(world.robot.link_pose("r_tcp")[0])
             if last_tcp[0] is not None:
                 tcp_path[0] += float(np.linalg.norm(pos - last_tcp[0]))
@@ -73,13 +89,15 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref: str, policy_name: str | 
                     title=f"{spec.task} {spec.label} {policy_name or policy_ref}"))
 
         ep = run_task_episode(world, policy, spec.horizon, on_step=on_step)
+        if recording is not None:
+            recording.close(ep)
     if video_path is not None and frames:
         from studies.video import write_mp4
 
         write_mp4(frames, video_path, fps=rate_hz)
     if trace_path is not None:
         _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
-    return episode_record(spec, policy_ref, policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
+    return episode_record(spec, str(policy_ref), policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
                           time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
                           trace=str(trace_path) if trace_path is not None else None,
                           closest_keypoint_m=closest[0] if np.isfinite(closest[0]) else None)
