@@ -349,6 +349,18 @@ def _check_fit(path: Path, own: dict[str, tuple], saved: dict[str, tuple]) -> No
                               f"shape mismatches {shapes[:5]})")
 
 
+def resume_into(restored: "Checkpoint | None", model: torch.nn.Module, optimizer: torch.optim.Optimizer,
+                log=print) -> int:
+    """Load a restored checkpoint's weights and optimizer state into `model` / `optimizer` (nothing for
+    None); returns the step training continues from (0 for a fresh run)."""
+    if restored is None:
+        return 0
+    load_weights(model, restored)
+    load_optimizer_state(restored.path, optimizer)
+    log(f"resuming from {restored.path} (step {restored.step})")
+    return restored.step
+
+
 def load_optimizer_state(ckpt_dir: str | Path, optimizer: torch.optim.Optimizer) -> None:
     """Restore Adam's state saved by save_checkpoint(optimizer=...)."""
     path = Path(ckpt_dir) / OPTIM_FILE

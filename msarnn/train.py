@@ -213,12 +213,7 @@ def _model_and_optimizer(cfg: TrainConfig, device, restored, log) -> tuple[MSARN
     model = build_model(cfg).to(device)
     model.set_bf16(cfg.run.bf16)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-    start = 0
-    if restored is not None:
-        ckpt_io.load_weights(model, restored)
-        ckpt_io.load_optimizer_state(restored.path, optimizer)
-        start = restored.step
-        log(f"resuming from {restored.path} (step {start})")
+    start = ckpt_io.resume_into(restored, model, optimizer, log)
     if cfg.run.compile:
         model.set_encoder_fn(torch.compile(model.encoder))
         log("torch.compile: the first step compiles the encoder (tens of seconds)")

@@ -63,21 +63,23 @@ def table3(run: Path, policy: str) -> list[str]:
     return out
 
 
+STAGE_HEADER = ["| task | policy | stages (k/n) | final (k/n, 99% CI) | taught / unseen starts | movement (cm) | latency (ms) | clipped / episode |",
+                "|---|---|---|---|---|---|---|---|"]
+
+
+def stage_row(task: str, policy: str, r) -> str:
+    """One row of STAGE_HEADER's table: stages, final success, per start, movement, latency, clipping."""
+    st = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
+    starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items())
+    mv = f"{100 * r.movement_mean_m:.1f} ± {100 * r.movement_std_m:.1f}" if r.movement_mean_m is not None else "–"
+    lat = f"{r.latency_mean_ms:.1f} ± {r.latency_std_ms:.1f}" if r.latency_mean_ms is not None else "–"
+    return f"| {task} | {policy} | {st} | {cell(r.final)} | {starts} | {mv} | {lat} | {r.clipped / r.n:.1f} |"
+
+
 def stages_table(run: Path, policies: list[str], condition: str = "nominal") -> list[str]:
     rows = rows_of(run)
-    out = ["| task | policy | stages (k/n) | final (k/n, 99% CI) | taught / unseen starts | movement (cm) | latency (ms) | clipped / episode |",
-           "|---|---|---|---|---|---|---|---|"]
-    for t in TASKS:
-        for p in policies:
-            r = rows.get((t, condition, p))
-            if not r:
-                continue
-            st = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
-            starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items())
-            mv = f"{100 * r.movement_mean_m:.1f} ± {100 * r.movement_std_m:.1f}" if r.movement_mean_m is not None else "–"
-            lat = f"{r.latency_mean_ms:.1f} ± {r.latency_std_ms:.1f}" if r.latency_mean_ms is not None else "–"
-            out.append(f"| {t} | {p} | {st} | {cell(r.final)} | {starts} | {mv} | {lat} | {r.clipped / r.n:.1f} |")
-    return out
+    return STAGE_HEADER + [stage_row(t, p, rows[(t, condition, p)])
+                           for t in TASKS for p in policies if rows.get((t, condition, p))]
 
 
 def distance_table(run: Path, policy: str) -> list[str]:
@@ -140,19 +142,8 @@ def baseline_table(msa_run: Path | None, runs: list[Path]) -> list[str]:
 def baseline_stages(msa_run: Path | None, runs: list[Path]) -> list[str]:
     """Nominal condition per stage (Table II's columns), movement and latency for every policy."""
     rows = baseline_rows(msa_run, runs)
-    out = ["| task | policy | stages (k/n) | final (k/n, 99% CI) | taught / unseen starts | movement (cm) | latency (ms) | clipped / episode |",
-           "|---|---|---|---|---|---|---|---|"]
-    for t in BASELINE_TASKS:
-        for p in BASELINE_POLICIES:
-            r = rows.get((t, "nominal", p))
-            if not r:
-                continue
-            st = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
-            starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items())
-            mv = f"{100 * r.movement_mean_m:.1f} ± {100 * r.movement_std_m:.1f}" if r.movement_mean_m is not None else "–"
-            lat = f"{r.latency_mean_ms:.1f} ± {r.latency_std_ms:.1f}" if r.latency_mean_ms is not None else "–"
-            out.append(f"| {t} | {p} | {st} | {cell(r.final)} | {starts} | {mv} | {lat} | {r.clipped / r.n:.1f} |")
-    return out
+    return STAGE_HEADER + [stage_row(t, p, rows[(t, "nominal", p)])
+                           for t in BASELINE_TASKS for p in BASELINE_POLICIES if rows.get((t, "nominal", p))]
 
 
 def look_table(files: list[Path]) -> list[str]:

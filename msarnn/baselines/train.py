@@ -161,12 +161,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
     model.to(device)
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.optim.lr,
                                   betas=tuple(cfg.optim.betas), weight_decay=cfg.optim.weight_decay)
-    start = 0
-    if restored is not None:
-        ckpt_io.load_weights(model, restored)
-        ckpt_io.load_optimizer_state(restored.path, optimizer)
-        start = restored.step
-        log(f"resuming from {restored.path} (step {start})")
+    start = ckpt_io.resume_into(restored, model, optimizer, log)
 
     points = None
     if m.variant == "act_ap":
