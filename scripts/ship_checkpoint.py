@@ -92,8 +92,10 @@ def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str) ->
   validation split (seed {tc.get('run', {}).get('seed')}); no image augmentation{' except the random crop' if variant == 'dp' else ''}
   and no motor-input noise (the published recipes have none).
 - **Training budget**: {o.get('steps')} steps of batch {o.get('batch_size')} (one time step each: its images, motor state and target chunk),
-  {wall:.1f} min wall time on one thread of the shared 2-core CPU (median {sorted(sec)[len(sec) // 2] if sec else float('nan'):.2f} s/step, under `nice -n 19`).
-  MSARNN's shipped recipe for comparison: 1,000 steps of batch 4 × 50-step windows, 17-45 min.
+  {wall:.1f} min wall time on one thread of the 2-core CPU, shared with other jobs (median {sorted(sec)[len(sec) // 2] if sec else float('nan'):.2f} s/step).
+  The steps give **equal compute with MSARNN's shipped recipe**: 1,000 steps of batch 4 × 50-step windows at
+  0.549 s per step on one quiet core = 9.2 min (`benchmarks/bench_train_levers.py`); steps × this model's
+  s/step in a 40-step probe beside one other job ≈ 9-10 min (docs/results.md, "Baselines").
 - **Final validation** (fixed validation samples): {vals or 'n/a'}.
 - **Reproduce**: `{command}`
 
