@@ -27,12 +27,13 @@ def test_killed_collection_resumes_to_the_same_dataset(tmp_path):
     assert check_dataset(ref) == []
 
     proc = subprocess.Popen(_collect_cmd(cut, 2), start_new_session=True)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600  # kill after the first episode file: minutes on a loaded machine
     while not list(cut.glob("episode_*.npz")) and time.monotonic() < deadline:
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGKILL)  # the whole job, pool workers included, as a kill -9 of the run would
     proc.wait()
     # whatever the kill interrupted, every episode file present is complete and valid
+    assert list(cut.glob("episode_*.npz")), "no episode was written within the deadline"
     assert check_dataset(cut) == []
 
     summary = collect(TASK, 2, cut, workers=1, seed=5, quiet=True)
