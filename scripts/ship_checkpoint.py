@@ -18,6 +18,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINES = {"act": "ACT", "act_ap": "ACT+AP", "dp": "Diffusion Policy"}
+# wall minutes of MSARNN's shipped recipe (configs/train_cpu_look.toml, 1,000 steps) trained beside the
+# baselines under the same load (runs/tk-scale216, 2026-12-15 16:46-17:09 UTC): the compute reference of a card
+MSA_REFERENCE_MIN = 22.9
 # what each baseline keeps from its published defaults and what this CPU forced us to reduce
 # (msarnn/baselines/config.py holds the same table)
 REDUCTIONS = {
@@ -93,9 +96,9 @@ def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str) ->
   and no motor-input noise (the published recipes have none).
 - **Training budget**: {o.get('steps')} steps of batch {o.get('batch_size')} (one time step each: its images, motor state and target chunk),
   {wall:.1f} min wall time on one thread of the 2-core CPU, shared with other jobs (median {sorted(sec)[len(sec) // 2] if sec else float('nan'):.2f} s/step).
-  The steps give **equal compute with MSARNN's shipped recipe**: 1,000 steps of batch 4 × 50-step windows at
-  0.549 s per step on one quiet core = 9.2 min (`benchmarks/bench_train_levers.py`); steps × this model's
-  s/step in a 40-step probe beside one other job ≈ 9-10 min (docs/results.md, "Baselines").
+  Against MSARNN's shipped recipe (1,000 optimizer steps of batch 4 × 50-step windows): {o.get('steps')} optimizer
+  steps here; compute {wall:.1f} min against {MSA_REFERENCE_MIN:g} min for MSARNN's recipe under the same load
+  (ratio {wall / MSA_REFERENCE_MIN:.2f}; `runs/tk-scale216`, trained beside these baselines; docs/results.md, "Baselines").
 - **Final validation** (fixed validation samples): {vals or 'n/a'}.
 - **Reproduce**: `{command}`
 
