@@ -111,7 +111,7 @@ def ablation_table(run: Path, tasks: list[str], policies: list[str]) -> list[str
 
 
 BASELINE_TASKS = ("take_kettle", "open_microwave")
-BASELINE_POLICIES = ("msa", "act", "act_ap", "dp")
+BASELINE_POLICIES = ("msa", "act", "act_ap", "dp", "act_4400")  # act_4400: ACT at 4x the steps (budget check)
 
 
 def baseline_rows(msa_run: Path | None, runs: list[Path]) -> dict:
