@@ -132,7 +132,7 @@ def test_realtime_paces_to_the_control_period_and_records_overruns():
     log = run_episode(robot, TowardGoal(GOAL), 10, realtime=True)
     elapsed = time.monotonic() - t0
     assert elapsed >= 10 * 0.02 - 0.005
-    assert log.n_overruns < 10  # a loaded machine may miss deadlines (how many is load, not behaviour), not all
+    assert log.n_overruns <= 5  # a loaded machine may miss a few deadlines, not all
     slow = run_episode(robot, TowardGoal(GOAL, sleep_s=0.03), 4, realtime=True)
     assert slow.n_overruns == 4 and all(r.overrun_s >= 0.009 for r in slow.steps)
     fast = run_episode(robot, TowardGoal(GOAL), 10)  # not realtime: no pacing, no overruns
