@@ -144,6 +144,10 @@ class ACT(nn.Module):
             self.msa.eval()  # frozen: BatchNorm keeps the MSARNN's running statistics
         return self
 
+    def set_bf16(self, enabled: bool) -> None:
+        """bf16 autocast for the ResNet backbone (CPU, AMX); ACT+AP's frozen MSA follows its own `ap_bf16`."""
+        self.bf16 = bool(enabled)
+
     def load_msa_encoder(self, state: dict[str, torch.Tensor]) -> None:
         """Copy the encoder weights of an MSARNN state_dict (keys "encoder.*") into the frozen MSA."""
         self.msa.load_state_dict({k[len("encoder."):]: v for k, v in state.items() if k.startswith("encoder.")})

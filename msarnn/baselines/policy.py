@@ -52,11 +52,7 @@ class _BaselinePolicy(OnlinePolicy):
         if ckpt.model_config.variant not in cls.VARIANTS:
             raise ValueError(f"{ckpt.path}: variant {ckpt.model_config.variant!r} is not one of {cls.__name__}'s {cls.VARIANTS}")
         model = ckpt.build_model(device)
-        bf16 = train_bf16(ckpt.meta)
-        if hasattr(model, "set_bf16"):
-            model.set_bf16(bf16)
-        else:
-            model.bf16 = bf16
+        model.set_bf16(train_bf16(ckpt.meta))
         policy = cls(model, ckpt.normalizer, device=device, checkpoint_path=ckpt.path, **kwargs)
         policy.adopt(ckpt)
         if warmup:

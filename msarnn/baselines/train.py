@@ -154,10 +154,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
         model = build_model(m)
     if msa_state is not None:
         model.load_msa_encoder(msa_state)
-    if hasattr(model, "set_bf16"):
-        model.set_bf16(cfg.run.bf16)
-    else:
-        model.bf16 = cfg.run.bf16
+    model.set_bf16(cfg.run.bf16)
     model.to(device)
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=cfg.optim.lr,
                                   betas=tuple(cfg.optim.betas), weight_decay=cfg.optim.weight_decay)
