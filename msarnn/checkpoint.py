@@ -155,9 +155,10 @@ def step_dir(run_dir: str | Path, step: int) -> Path:
     return Path(run_dir) / "checkpoints" / f"{STEP_PREFIX}{step:08d}"
 
 
-def prune_checkpoints(run_dir: str | Path, keep: int) -> None:
-    """Keep the `keep` newest step checkpoints; remove older ones and stale temporary folders."""
-    ckpts = step_checkpoints(run_dir)
+def prune_checkpoints(run_dir: str | Path, keep: int, keep_steps: tuple[int, ...] = ()) -> None:
+    """Keep the `keep` newest step checkpoints (and those of `keep_steps`, e.g. the end of stage 1); remove
+    older ones and stale temporary folders."""
+    ckpts = [p for p in step_checkpoints(run_dir) if p.name not in {step_dir(run_dir, s).name for s in keep_steps}]
     for p in ckpts[:-keep] if keep > 0 else ckpts:
         shutil.rmtree(p, ignore_errors=True)
     root = Path(run_dir) / "checkpoints"

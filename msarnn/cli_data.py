@@ -6,6 +6,7 @@ msarnn.cli composes them. Imports are deferred to the command that needs them.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from dataio.errors import InputError
@@ -123,20 +124,57 @@ def _cmd_view(args) -> int:
 
 
 def add_check_data(sub) -> None:
-    p = _sub(sub, "check-data", "validate every episode file of a dataset folder", "msarnn check-data data/place_coffee")
-    p.add_argument("data")
+    p = _sub(sub, "check-data", "validate every episode file of a dataset folder, then check that its demonstrations "
+             "take one way (studies.demo_check)", "msarnn check-data data/place_coffee")
+    p.add_argument("data", help="folder of episode_*.npz files, or a LeRobot v3.0 dataset")
+    p.add_argument("--gap", type=float, default=None, metavar="RAD",
+                   help="arm configurations farther apart than this in some joint are different ways (default 1.0)")
+    p.add_argument("--json", metavar="FILE", help="also write the report as JSON (atomic)")
+    p.add_argument("--strict", action="store_true", help="exit 1 when the demonstrations take more than one way")
     p.set_defaults(func=_cmd_check_data)
 
 
 def _cmd_check_data(args) -> int:
+    from dataio.lerobot_format import is_lerobot_dataset
     from studies.collect import check_dataset
+    from studies.demo_check import GAP, check_ways, load_demos
 
-    problems = check_dataset(args.data)
+    data = Path(args.data)
+    if not data.is_dir():
+        raise InputError(f"check-data {data}: not a folder; allowed: a folder of episode_*.npz files or a LeRobot "
+                         f"v3.0 dataset")
+    gap = GAP if args.gap is None else args.gap
+    if not (math.isfinite(gap) and gap > 0):
+        raise InputError(f"--gap {args.gap!r}: allowed a number > 0 (rad)")
+    lerobot = is_lerobot_dataset(data)
+    problems = [] if lerobot else check_dataset(data)
     for p in problems:
         print(p)
-    n = len(list(Path(args.data).glob("episode_*.npz")))
-    print(f"{args.data}: {n} episode files, {len(problems)} bad")
-    return 1 if problems else 0
+    n = len(list(data.glob("episode_*.npz")))
+    if not lerobot:
+        print(f"{data}: {n} episode files, {len(problems)} bad")
+    if problems:
+        return 1
+    demos = load_demos(data)
+    if len(demos) < 2:
+        print(f"{data}: {len(demos)} episode(s); the one-way check needs at least 2")
+        return 0 if demos else 1
+    report = check_ways(demos, gap=gap)
+    if report.ways > 1 or report.outliers:
+        print(f"ways at step ~{report.phase_step} ({report.dims}): "
+              + ", ".join(f"way {w}: {sum(1 for v in report.labels.values() if v == w)} episodes"
+                          for w in range(report.ways))
+              + (f", outliers: {', '.join(k for k, v in report.labels.items() if v < 0)}" if report.outliers else ""))
+    for a, b, sd, td in report.unpredictable[:10]:
+        print(f"  {a}: its nearest scene is {b} (scene distance {sd:.3f}), their arms {td:.2f} rad apart")
+    if len(report.unpredictable) > 10:
+        print(f"  ... and {len(report.unpredictable) - 10} more (--json lists all)")
+    print(report.verdict)
+    if args.json:
+        from dataio.atomic import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(report.to_dict(), indent=2))
+    return 1 if args.strict and not report.ok else 0
 
 
 def add_export_dataset(sub) -> None:

@@ -108,12 +108,36 @@ class RunConfig:
 
 
 @dataclass(frozen=True)
+class StageTwoConfig:
+    """Stage 2 (msarnn.stage2): after optim.steps of stage 1, the encoder is frozen, the attention points of
+    every frame are cached once (plus `copies` colour-jittered copies of each training episode), and only
+    the hierarchical LSTM (and the chunk head) is trained on whole episodes with full BPTT, continuing
+    from stage 1's weights. Its steps are numbered after stage 1's: optim.steps + 1 .. optim.steps + steps."""
+
+    steps: int = 0                 # updates of stage 2; 0 = no stage 2 (the model is stage 1's)
+    batch_size: int = 8            # whole episodes per update
+    lr: float = 1e-3               # Adam peak learning rate (warm-up, then cosine to lr_min_ratio·lr)
+    lr_min_ratio: float = 0.05
+    warmup_steps: int = 50
+    weight_decay: float = 1e-5
+    grad_clip: float = 1.0         # max global gradient norm; 0 disables clipping
+    alpha: float = 0.1             # weight of L_p (targets: the cached points at t+1, fixed)
+    copies: int = 3                # colour-jittered copies per training episode, besides the clean one
+    points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
+                                   # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
+                                   # convolutions are ~40× slower than float32 on this CPU (docs/benchmarks.md)
+    checkpoint_every: int = 250
+    val_every: int = 250
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     recipe: str = "paper"
     model: ModelConfig = field(default_factory=ModelConfig)
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    stage2: StageTwoConfig = field(default_factory=StageTwoConfig)
 
 
 def paper_recipe() -> TrainConfig:
@@ -147,6 +171,9 @@ def cpu_recipe() -> TrainConfig:
     * torch.compile of the encoder: 2.0× faster steps than eager bf16, measured in one run
       (benchmarks/bench_train_levers.py, docs/benchmarks.md); the first step compiles (~15-60 s).
     * the base pose in the odometry frame (base_frame "start"): relative to the episode's first step.
+    * staged (msarnn.stage2): after stage 1, 1,500 updates of the hierarchical LSTM alone on the frozen
+      encoder's cached points of whole episodes (batch 8, Adam 1e-3 cosine, 3 colour-jittered copies),
+      continuing from stage 1: the pilot's 4/16 → 14/16 on validation (docs/model.md, "Staged training").
     """
     return TrainConfig(
         recipe="cpu",
@@ -157,6 +184,9 @@ def cpu_recipe() -> TrainConfig:
                           lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
         run=RunConfig(device="cpu", threads=1, bf16=True, compile=True, checkpoint_every=200,
                       val_every=200, log_every=20),
+        stage2=StageTwoConfig(steps=1500, batch_size=8, lr=1e-3, lr_min_ratio=0.05, warmup_steps=50, weight_decay=1e-5,
+                              grad_clip=1.0, alpha=0.1, copies=3, points_bf16=False, checkpoint_every=250,
+                              val_every=250),
     )
 
 
@@ -177,7 +207,7 @@ def _update_section(section, values: dict, where: str):
     return typed_toml.from_table(type(section), values, where, ConfigError, base=section)
 
 
-SECTIONS = ("model", "data", "optim", "run")
+SECTIONS = ("model", "data", "optim", "run", "stage2")
 
 
 def apply_dict(cfg: TrainConfig, values: dict, source: str = "<dict>") -> TrainConfig:
@@ -205,7 +235,7 @@ def apply_overrides(cfg: TrainConfig, overrides: dict[str, object], source: str 
 
 def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     """Range checks across fields; returns cfg unchanged or raises ConfigError."""
-    m, d, o, r = cfg.model, cfg.data, cfg.optim, cfg.run
+    m, d, o, r, s2 = cfg.model, cfg.data, cfg.optim, cfg.run, cfg.stage2
 
     def need(cond: bool, msg: str):
         if not cond:
@@ -252,6 +282,15 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(r.threads >= 0, "[run] threads must be ≥ 0")
     for k in ("checkpoint_every", "val_every", "log_every", "keep_checkpoints"):
         need(getattr(r, k) >= 1, f"[run] {k} must be ≥ 1, got {getattr(r, k)}")
+    need(s2.steps >= 0, f"[stage2] steps must be ≥ 0 (0 = no stage 2), got {s2.steps}")
+    need(s2.batch_size >= 1, f"[stage2] batch_size must be ≥ 1, got {s2.batch_size}")
+    need(s2.lr > 0 and math.isfinite(s2.lr) and s2.weight_decay >= 0, "[stage2] lr must be > 0 and weight_decay ≥ 0")
+    need(0 <= s2.lr_min_ratio <= 1, f"[stage2] lr_min_ratio must be in [0, 1], got {s2.lr_min_ratio}")
+    need(s2.warmup_steps >= 0 and s2.grad_clip >= 0, "[stage2] warmup_steps and grad_clip must be ≥ 0")
+    need(s2.alpha >= 0 and math.isfinite(s2.alpha), f"[stage2] alpha must be a finite number ≥ 0, got {s2.alpha}")
+    need(s2.copies >= 0, f"[stage2] copies must be ≥ 0, got {s2.copies}")
+    for k in ("checkpoint_every", "val_every"):
+        need(getattr(s2, k) >= 1, f"[stage2] {k} must be ≥ 1, got {getattr(s2, k)}")
     _check_sizes(cfg, need)
     return cfg
 
@@ -262,7 +301,8 @@ SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num
                "model.point_hidden": 4096, "model.motor_hidden": 4096, "model.motor_dim": 1024,
                "model.chunk_horizon": 1000,
                "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
-               "optim.steps": 10**9, "run.threads": 4096}
+               "optim.steps": 10**9, "run.threads": 4096, "stage2.steps": 10**9, "stage2.batch_size": 65536,
+               "stage2.copies": 64}
 
 
 def _check_sizes(cfg: TrainConfig, need) -> None:

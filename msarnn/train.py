@@ -21,6 +21,15 @@ episodes once → split train/val, fit the motor normalizer on train → build m
 restore the newest checkpoint → for each step: lr and α for the step, batch (whole episodes or
 windows), forward with full BPTT over them, L = L_j + α·L_p, backward, clip, Adam step, log,
 validate (whole validation episodes), checkpoint.
+
+Staged training (`[stage2] steps` > 0, the cpu recipe's default; msarnn.stage2): after stage 1's
+optim.steps, the encoder is frozen, its points cached once for every frame (plus augmented copies),
+and only the hierarchical LSTM trains on whole episodes, continuing from stage 1's weights, for
+stage2.steps more updates numbered optim.steps + 1 ... Checkpoints of both stages go to the same
+folder; a kill anywhere resumes in the right stage (the cache is recomputed, deterministically).
+`--stage1 CKPT` starts a run at stage 2 from a finished stage-1 checkpoint (its config and split;
+the stage2 section from the recipe or --config). `stages.json` records each stage's updates, wall
+time, s/update and final validation figures.
 """
 from __future__ import annotations
 
@@ -37,17 +46,20 @@ import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, config_to_dict,
+from msarnn.config import (RECIPES, SECTIONS, ConfigError, TrainConfig, apply_overrides, config_to_dict,
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
+from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
 from dataio.progress import log_above, progress
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
-                     "run.checkpoint_every", "run.keep_checkpoints", "run.compile"}
+                     "run.checkpoint_every", "run.keep_checkpoints", "run.compile", "stage2.steps",
+                     "stage2.checkpoint_every", "stage2.val_every"}
+STAGES_FILE = "stages.json"
 
 StepCallback = Callable[[int, dict], None]
 
@@ -126,10 +138,14 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device,
     return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
 
 
-def _config_diff(a: TrainConfig, b: TrainConfig) -> list[str]:
+def _config_diff(a: TrainConfig, b: TrainConfig, stage2_started: bool = True) -> list[str]:
+    """What differs between the saved config `a` and the asked-for `b`, beyond RESUMABLE_CHANGES (and,
+    before stage 2 has begun, beyond the stage2 section: it may still be chosen)."""
     da, db = config_to_dict(a), config_to_dict(b)
     out = []
-    for sec in ("model", "data", "optim", "run"):
+    for sec in SECTIONS:
+        if sec == "stage2" and not stage2_started:
+            continue
         for k in da[sec]:
             if da[sec][k] != db[sec][k] and f"{sec}.{k}" not in RESUMABLE_CHANGES:
                 out.append(f"{sec}.{k}: checkpoint {da[sec][k]!r}, now {db[sec][k]!r}")
@@ -174,7 +190,7 @@ def _restore(cfg: TrainConfig, run_dir: Path, resume: str):
     restored = ckpt_io.load_checkpoint(existing[-1]) if existing and resume != "never" else None
     if restored is not None:
         saved = train_config_from_dict(restored.meta["train_config"], str(restored.path))
-        diffs = _config_diff(saved, cfg)
+        diffs = _config_diff(saved, cfg, stage2_started=restored.step > saved.optim.steps)
         if diffs:
             raise ConfigError(f"{run_dir}: cannot resume with a different config ({'; '.join(diffs)}); "
                               f"use another --out or the saved {run_dir / 'config.toml'}")
@@ -213,8 +229,13 @@ def _model_and_optimizer(cfg: TrainConfig, device, restored, log) -> tuple[MSARN
     model = build_model(cfg).to(device)
     model.set_bf16(cfg.run.bf16)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-    start = ckpt_io.resume_into(restored, model, optimizer, log)
-    if cfg.run.compile:
+    if restored is not None and restored.step >= cfg.optim.steps:  # stage 1 is over: its optimizer is not needed
+        ckpt_io.load_weights(model, restored)
+        log(f"resuming from {restored.path} (step {restored.step}; stage 1 complete)")
+        start = restored.step
+    else:
+        start = ckpt_io.resume_into(restored, model, optimizer, log)
+    if cfg.run.compile and start < cfg.optim.steps:  # stage 2 runs the encoder once, folded, uncompiled
         model.set_encoder_fn(torch.compile(model.encoder))
         log("torch.compile: the first step compiles the encoder (tens of seconds)")
     return model, optimizer, start
@@ -226,9 +247,11 @@ class _Pace:
     def __init__(self) -> None:
         self.t_run = self.t_window = time.perf_counter()
         self.steps = 0
+        self.count = 0
 
     def step(self) -> None:
         self.steps += 1
+        self.count += 1
 
     def sec_per_step(self) -> float:
         sec = (time.perf_counter() - self.t_window) / max(1, self.steps)
@@ -237,6 +260,9 @@ class _Pace:
 
     def elapsed(self) -> str:
         return f"{time.perf_counter() - self.t_run:.1f}"
+
+    def total(self) -> float:
+        return time.perf_counter() - self.t_run
 
 
 def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
@@ -247,15 +273,21 @@ def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
 
 
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
-          on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
+          on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False,
+          stage1: str | Path | None = None) -> TrainResult:
     """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
     `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
-    (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA.
+    (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA. `stage1`: a finished
+    stage-1 checkpoint to start stage 2 from (a fresh run folder; `seed_from_stage1` gives the config).
 
     The story: restore (or not) → device → data → the run folder and its config.toml → model and
-    optimizer → steps of train_step, with logging, validation and checkpoints on their schedules."""
+    optimizer → stage 1: steps of train_step, with logging, validation and checkpoints on their
+    schedules → stage 2 (when [stage2] steps > 0): cache the frozen encoder's points, then steps of
+    stage2_step on whole episodes, on the same schedules."""
     cfg = validate(cfg)
     run_dir = Path(run_dir)
+    if stage1 is not None:
+        _seed_from_stage1(cfg, stage1, data_dir, run_dir, log)
     restored = _restore(cfg, run_dir, resume)
     device = _device(cfg)
     t0 = time.perf_counter()
@@ -268,59 +300,193 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
     model, optimizer, start = _model_and_optimizer(cfg, device, restored, log)
     n_params = sum(p.numel() for p in model.parameters())
+    s1, total = cfg.optim.steps, cfg.optim.steps + cfg.stage2.steps
     log(f"model {cfg.model.variant}: {n_params} parameters, input {cfg.model.image_height}×{cfg.model.image_width}, "
-        f"N={cfg.model.num_points}; recipe {cfg.recipe}; {cfg.optim.steps} steps of batch {cfg.optim.batch_size} "
-        f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
+        f"N={cfg.model.num_points}; recipe {cfg.recipe}; stage 1: {s1} steps of batch {cfg.optim.batch_size} "
+        f"(≈{sampler.epochs(s1):.0f} epochs)"
+        + (f"; stage 2: {cfg.stage2.steps} updates of {cfg.stage2.batch_size} whole episodes" if cfg.stage2.steps else ""))
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx]}
 
     losses = LossLog(run_dir, start)
-    bar = progress(cfg.optim.steps, "train", initial=start, unit="step", disable=quiet)
+    bar = progress(total, "train", initial=min(start, total), unit="step", disable=quiet)
     log = functools.partial(log_above, log)  # text lines go above a live bar (on a terminal)
     train_metrics: dict = {}
     val_metrics: dict = {}
     last_saved = start if restored is not None else -1
+    stages = _Stages(run_dir)
+
+    def log_train(done: int, metrics: dict, pace: "_Pace", label: str) -> None:
+        sec = pace.sec_per_step()
+        losses.add({"step": done, "split": "train", **metrics, "sec_per_step": f"{sec:.4f}", "elapsed_s": pace.elapsed()})
+        bar.set_postfix_str(f"{label}loss {metrics['loss']:.4g}", refresh=False)
+        log(_log_line(done, total, sec, metrics))
+
+    def log_val(done: int, metrics: dict, alpha: float, lr: float, pace: "_Pace") -> None:
+        losses.add({"step": done, "split": "val", **metrics, "alpha": alpha, "lr": lr, "elapsed_s": pace.elapsed()})
+        log(f"  val @ {done}: loss {metrics['loss']:.4g} motor MSE {metrics['motor']:.4g} L_p {metrics['points']:.3g}")
+        losses.plot()
+
+    def save(done: int, opt, stage: int) -> None:
+        ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
+                                optimizer=opt, metrics={"train": train_metrics, "val": val_metrics, "stage": stage},
+                                data=data_info)
+        ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=(s1,) if cfg.stage2.steps else ())
+
+    # ---- stage 1: the whole model
     pace = _Pace()
     model.train()
-    for step in range(start, cfg.optim.steps):
+    for step in range(start, s1):
         train_metrics = train_step(model, optimizer, sampler.batch(step).to(device), step, cfg)
-        done, last = step + 1, step + 1 == cfg.optim.steps
+        done, last = step + 1, step + 1 == s1
         pace.step()
         if done % cfg.run.log_every == 0 or last:
-            sec = pace.sec_per_step()
-            losses.add({"step": done, "split": "train", **train_metrics, "sec_per_step": f"{sec:.4f}",
-                        "elapsed_s": pace.elapsed()})
-            bar.set_postfix_str(f"loss {train_metrics['loss']:.4g}", refresh=False)
-            log(_log_line(done, cfg.optim.steps, sec, train_metrics))
+            log_train(done, train_metrics, pace, "")
         bar.update(1)
         if val_idx and (done % cfg.run.val_every == 0 or last):
             val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
                                    train_metrics["alpha"], cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
                                    cfg.optim.chunk_weight)
-            losses.add({"step": done, "split": "val", **val_metrics, "alpha": train_metrics["alpha"],
-                        "lr": train_metrics["lr"], "elapsed_s": pace.elapsed()})
-            log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")
-            losses.plot()
+            log_val(done, val_metrics, train_metrics["alpha"], train_metrics["lr"], pace)
         if done % cfg.run.checkpoint_every == 0 or last:
-            ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
-                                    optimizer=optimizer, metrics={"train": train_metrics, "val": val_metrics},
-                                    data=data_info)
-            ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints)
+            save(done, optimizer, 1)
             last_saved = done
+        if last:
+            stages.record(1, steps=s1, wall_s=pace.total(), updates_this_session=pace.count, val=val_metrics)
         if on_step is not None:
             on_step(done, train_metrics)
 
+    # ---- stage 2: the hierarchical LSTM alone, on cached points of whole episodes (msarnn.stage2)
+    if total > max(start, s1):
+        t_cache = time.perf_counter()
+        cache = cache_points(model, data, train_idx, val_idx, cfg)
+        log(f"stage 2: cached the frozen encoder's points of {len(cache.points)} episodes "
+            f"({1 + cfg.stage2.copies} copies of each training episode) in {time.perf_counter() - t_cache:.1f} s")
+        optimizer2 = stage2_optimizer(model, cfg)
+        k0 = max(start, s1) - s1
+        if restored is not None and restored.step > s1:
+            ckpt_io.load_optimizer_state(restored.path, optimizer2)
+        points = PointSampler(cache, train_idx, normalizer, data, cfg)
+        log(f"stage 2: updates {k0 + 1}..{cfg.stage2.steps} (≈{points.epochs(cfg.stage2.steps):.0f} epochs of whole "
+            f"episodes), encoder frozen")
+        pace = _Pace()
+        for k in range(k0, cfg.stage2.steps):
+            train_metrics = stage2_step(model, optimizer2, points.batch(k).to(device), k, cfg)
+            done, last = s1 + k + 1, k + 1 == cfg.stage2.steps
+            pace.step()
+            if done % cfg.run.log_every == 0 or last:
+                log_train(done, train_metrics, pace, "stage 2 ")
+            bar.update(1)
+            if val_idx and ((k + 1) % cfg.stage2.val_every == 0 or last):
+                val_metrics = evaluate_cached(model, cache, val_idx, normalizer, data, cfg)
+                log_val(done, val_metrics, cfg.stage2.alpha, train_metrics["lr"], pace)
+            if (k + 1) % cfg.stage2.checkpoint_every == 0 or last:
+                save(done, optimizer2, 2)
+                last_saved = done
+            if last:
+                stages.record(2, steps=cfg.stage2.steps, wall_s=pace.total(), updates_this_session=pace.count,
+                              val=val_metrics, cache_s=round(time.perf_counter() - t_cache - pace.total(), 1))
+            if on_step is not None:
+                on_step(done, train_metrics)
+
     bar.close()
-    if last_saved < cfg.optim.steps:  # resumed a finished run, or steps lowered below the checkpoint
+    if last_saved < total:  # resumed a finished run, or steps lowered below the checkpoint
         final = ckpt_io.step_checkpoints(run_dir)[-1]
     else:
         final = ckpt_io.step_dir(run_dir, last_saved)
     if val_idx or train_metrics:
         losses.plot()
     log(f"done: {final} ({float(pace.elapsed()):.0f} s this session)")
-    return TrainResult(run_dir=run_dir, checkpoint=final, steps=max(start, cfg.optim.steps), resumed_from=start,
+    return TrainResult(run_dir=run_dir, checkpoint=final, steps=max(start, total), resumed_from=start,
                        train_metrics=train_metrics, val_metrics=val_metrics)
+
+
+class _Stages:
+    """run_dir/stages.json: per stage its updates, wall time of the session that finished it, s/update, validation."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = run_dir / STAGES_FILE
+
+    def read(self) -> dict:
+        import json
+
+        try:
+            return json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def record(self, stage: int, steps: int, wall_s: float, updates_this_session: int, val: dict, **extra) -> None:
+        import json
+
+        from dataio.atomic import atomic_write_text
+
+        d = self.read()
+        d[f"stage{stage}"] = {"updates": steps, "updates_this_session": updates_this_session,
+                              "wall_s_this_session": round(wall_s, 1),
+                              "sec_per_update": round(wall_s / max(1, updates_this_session), 4),
+                              "val": {k: round(float(v), 7) for k, v in val.items()}, **extra}
+        atomic_write_text(self.path, json.dumps(d, indent=2))
+
+    def note(self, key: str, value) -> None:
+        import json
+
+        from dataio.atomic import atomic_write_text
+
+        d = self.read()
+        d[key] = value
+        atomic_write_text(self.path, json.dumps(d, indent=2))
+
+
+def seed_config_from_stage1(cfg: TrainConfig, stage1: str | Path) -> TrainConfig:
+    """The config of a run that starts at stage 2 from `stage1` (a checkpoint folder): the checkpoint's
+    own training config (model, data, optim, run: what stage 1 was) with `cfg`'s stage2 section."""
+    ck = ckpt_io.load_checkpoint(stage1)
+    if ck.meta.get("variant") not in ("msa", "sa", "mono") or not ck.meta.get("train_config"):
+        raise ckpt_io.CheckpointError(f"--stage1 {stage1}: not an MSARNN training checkpoint (variant "
+                                      f"{ck.meta.get('variant')!r}, train_config {'present' if ck.meta.get('train_config') else 'missing'})")
+    saved = train_config_from_dict(ck.meta["train_config"], str(ck.path))
+    return validate(replace(saved, stage2=cfg.stage2, run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
+                                                                   threads=cfg.run.threads, device=cfg.run.device)))
+
+
+def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path, run_dir: Path, log) -> None:
+    """Put the stage-1 checkpoint `stage1` into a fresh `run_dir` as its step-optim.steps checkpoint (no
+    optimizer state: stage 2 has its own), after checking it is a finished stage 1 of this data."""
+    if cfg.stage2.steps < 1:
+        raise ConfigError("--stage1 needs [stage2] steps ≥ 1 (it starts a run at stage 2)")
+    if ckpt_io.step_checkpoints(run_dir):
+        raise ckpt_io.CheckpointError(f"{run_dir}: already holds checkpoints; --stage1 starts a fresh run folder "
+                                      f"(resume it without --stage1)")
+    ck = ckpt_io.load_checkpoint(stage1)
+    if ck.step != cfg.optim.steps:
+        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: step {ck.step}, but its config's optim.steps is "
+                                      f"{cfg.optim.steps}: not a finished stage 1")
+    data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width)
+    train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
+    want = {"train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx]}
+    have = {k: ck.meta.get("data", {}).get(k) for k in want}
+    if have != want:
+        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: trained on other episodes than {data_dir} splits into "
+                                      f"(its train/val lists differ); stage 2 must see stage 1's split")
+    # the same names could hold other demonstrations: the normalizer refitted on these training episodes
+    # must be the checkpoint's (a content check of every training motor value's mean and spread)
+    motors = [data.motor[i] for i in train_idx]
+    if cfg.data.base_frame == "start":
+        motors = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in motors]
+    refit = MotorNormalizer.fit(motors, base_frame=cfg.data.base_frame)
+    if not (np.allclose(refit.mean, ck.normalizer.mean, rtol=0, atol=1e-5)
+            and np.allclose(refit.std, ck.normalizer.std, rtol=1e-4, atol=1e-6)):
+        worst = int(np.argmax(np.abs(refit.mean - ck.normalizer.mean)))
+        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: {data_dir} holds other demonstrations under the same "
+                                      f"names (motor {worst}: mean {refit.mean[worst]:.5g} here, "
+                                      f"{ck.normalizer.mean[worst]:.5g} in the checkpoint's normalizer)")
+    model = ck.build_model("cpu")
+    ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, ck.normalizer, step=ck.step, train_config=cfg,
+                            metrics=ck.meta.get("metrics"), data=ck.meta.get("data"))
+    _Stages(run_dir).note("stage1", {"updates": ck.step, "from_checkpoint": str(ck.path),
+                                     "val": (ck.meta.get("metrics") or {}).get("val", {})})
+    log(f"stage 1: taken from {ck.path} (step {ck.step}); this run starts at stage 2")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -358,6 +524,10 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed for initialization, split, batch order and augmentation")
     p.add_argument("--val-fraction", type=float, help="share of episodes held out for validation")
     p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
+    p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
+    p.add_argument("--stage1", metavar="CKPT",
+                   help="start a fresh RUN at stage 2 from this finished stage-1 checkpoint (its config and split; "
+                        "the [stage2] section from --recipe/--config)")
     p.add_argument("--resume", action="store_true", help="require an existing checkpoint in RUN to continue from")
     p.set_defaults(func=cli_main)
     return p
@@ -365,7 +535,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
 
 def config_from_args(args) -> TrainConfig:
     overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
-                 "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads}
+                 "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads,
+                 "stage2.steps": getattr(args, "stage2_steps", None)}
     existing = ckpt_io.step_checkpoints(args.out)
     if existing and args.config is None and args.recipe is None:
         # Resuming without a config: continue the saved one, applying only what was given explicitly.
@@ -401,8 +572,13 @@ def cli_main(args) -> int:
     if getattr(args, "msa_checkpoint", None):
         raise ConfigError("--msa-checkpoint is for --variant act_ap only")
     cfg = config_from_args(args)
+    stage1 = getattr(args, "stage1", None)
+    if stage1 is not None:
+        if args.resume:
+            raise ConfigError("--stage1 starts a fresh run folder; --resume continues one: give one of them")
+        cfg = seed_config_from_stage1(cfg, stage1)
     log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
-    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log)
+    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log, stage1=stage1)
     if result.val_metrics:
         log(f"final val: loss {result.val_metrics['loss']:.4g}, motor MSE {result.val_metrics['motor']:.4g}")
     return 0

@@ -22,7 +22,8 @@ Pieces: min-jerk timing (`min_jerk`, `steps_for`, `joint_path`); poses (`pose`, 
 `body_pose`, `translated`, `heading`); `ExpertContext` (robot facts; `tcp_pose(q)` forward kinematics;
 `ik(tcp_world, q)` -> 13-D target; `ik_best(candidates, q)` the soonest-reached of several grasp
 poses; `ik_pregrasp(candidates, q, dz)` straight above the best of them; the arm's redundancy keeps
-goal solutions clear of joint limits: `avoid_limits`); phases (`JointMove`, `GripperMove`,
+goal solutions clear of joint limits: `avoid_limits`; with a task reference `posture`, goals are
+solved from that posture and pulled towards it instead: `toward_posture`); phases (`JointMove`, `GripperMove`,
 `CartesianMove`, `Hold`, `WaitUntil`, or any `Phase` subclass); `PhaseExpert`.
 
 Conventions (world frame, metres, radians; motor vectors (13,) in robot_hal.interface order):
@@ -41,6 +42,16 @@ Conventions (world frame, metres, radians; motor vectors (13,) in robot_hal.inte
 The step info of every target is {"phase": name, "phase_index": i, "ik_failures": n} (n counts the
 IK solves — goals and waypoints — that did not converge since reset; a sound expert keeps it 0).
 Everything is deterministic: no randomness at all (seeded variety lives in the task's objects).
+
+One way per task (`ExpertContext(robot, posture=q7)`): a 7-joint arm reaches a grasp pose in a
+continuum of configurations, and IK warm-started at whatever the arm holds now, plus "the soonest
+reached of two mirror grasps", lets a few millimetres of scene jitter flip the arm to a mirror
+branch (take_kettle's demonstrations took three, docs/datasets.md). With a reference posture
+every goal (`ik_best`, `ik_pregrasp`) is solved warm-started at that fixed posture, its null space
+then pulls the joints towards it (`toward_posture`), and of several grasp candidates the one whose
+solution lies nearest the posture wins: the same rule for every scene, so the goal configuration
+is a continuous function of the object pose. Waypoints of Cartesian moves stay warm-started at the
+previous waypoint (they follow the path).
 """
 from __future__ import annotations
 
@@ -60,6 +71,8 @@ DEFAULT_SPEED = 0.5
 WAYPOINT_IK = IKConfig(max_iters=60)
 #: Null-space iterations away from the joint limits: for goal poses, and per waypoint of a Cartesian move.
 GOAL_REFINE, WAYPOINT_REFINE = 30, 2
+#: Null-space iterations towards a task's reference posture, for goal poses (ExpertContext.ik_goal).
+POSTURE_REFINE = 30
 #: avoid_limits stops once every joint is at least this far [fraction of its half-range] from a limit.
 LIMIT_CLEARANCE = 0.35
 
@@ -221,6 +234,42 @@ def avoid_limits(kin: ArmKinematics, goal_chain: np.ndarray, q7: np.ndarray, ite
     return q, True
 
 
+def toward_posture(kin: ArmKinematics, goal_chain: np.ndarray, q7: np.ndarray, posture: np.ndarray, iters: int,
+                   max_step: float) -> np.ndarray:
+    """Move the arm's null space towards the reference `posture` (7,) while the tip stays on
+    `goal_chain` (4, 4, chain base frame). Cost: sum(d_i²), d_i = (q_i − posture_i) / half-range_i.
+    Each iteration steps along the null-space projection of the cost's gradient (at most `max_step`
+    rad per joint), re-solves IK on the goal from there and keeps the result only if it converged and
+    lowered the cost (else the step is halved, up to 3 times). Returns q7 (the input, or a converged
+    iterate with a lower cost)."""
+    half = (kin.upper - kin.lower) / 2.0
+    fix = IKConfig(max_iters=20)
+    q = np.asarray(q7, dtype=np.float64).copy()
+    ref = np.asarray(posture, dtype=np.float64)
+
+    def cost(x: np.ndarray) -> float:
+        return float(np.sum(((x - ref) / half) ** 2))
+
+    c = cost(q)
+    for _ in range(iters):
+        jac = kin.jacobian(q)
+        null = np.eye(7) - np.linalg.pinv(jac) @ jac
+        dq = null @ (-(q - ref) / half ** 2)
+        peak = float(np.max(np.abs(dq)))
+        if peak < 1e-6:
+            break
+        step = dq * min(1.0, max_step / peak)
+        for _ in range(4):
+            trial, ok, _, _ = kin.ik(goal_chain, np.clip(q + step, kin.lower, kin.upper), fix)
+            if ok and cost(trial) < c - 1e-9:
+                q, c = trial, cost(trial)
+                break
+            step = step / 2.0
+        else:
+            break
+    return q
+
+
 @lru_cache(maxsize=1)
 def shared_kinematics() -> ArmKinematics:
     """One ArmKinematics per process (building the chain costs ~0.3 s; it holds no episode state)."""
@@ -231,9 +280,12 @@ class ExpertContext:
     """What phases plan with: the robot (its client, spec, control period) and the arm's IK.
 
     max_step: (13,) the per-period step limit max_velocity × control_period.
+    posture: (7,) the task's reference arm posture, or None (see the module docstring, "One way"):
+    goals are then solved from it and pulled towards it, and grasp candidates ranked by the distance
+    of their solution to it.
     """
 
-    def __init__(self, robot, kinematics: ArmKinematics | None = None) -> None:
+    def __init__(self, robot, kinematics: ArmKinematics | None = None, posture: Sequence[float] | None = None) -> None:
         self.robot = robot
         self.client = robot.client
         self.spec = robot.spec
@@ -243,6 +295,14 @@ class ExpertContext:
         self.lower = self.spec.lower
         self.upper = self.spec.upper
         self.ik_failures = 0
+        self.posture = None
+        if posture is not None:
+            ref = np.asarray(posture, dtype=np.float64)
+            if ref.shape != (7,) or not np.all(np.isfinite(ref)):
+                raise ValueError(f"posture must be 7 finite arm joint angles, got {posture!r}")
+            if np.any(ref < self.lower[ARM]) or np.any(ref > self.upper[ARM]):
+                raise ValueError(f"posture {ref.tolist()} is outside the arm's joint limits")
+            self.posture = ref
 
     def tcp_pose(self, q: np.ndarray) -> np.ndarray:
         """(4, 4) world pose of r_tcp for motor vector `q` (13,) (forward kinematics, not the sim)."""
@@ -260,6 +320,21 @@ class ExpertContext:
         q7, ok, _, _ = self.kin.ik(goal, np.asarray(q)[ARM], config or self.kin.config)
         if ok and refine > 0:
             q7, ok = avoid_limits(self.kin, goal, q7, refine, refine_step)
+        return self._motor(q, q7, ok, count)
+
+    def ik_goal(self, tcp_world: np.ndarray, q: np.ndarray, count: bool = False) -> tuple[np.ndarray, bool]:
+        """A goal configuration for `tcp_world` at q's base: without a posture `ik(..., refine=GOAL_REFINE)`
+        (warm-started at q); with one, solved from the posture and pulled towards it, so the result does
+        not depend on the arm's current configuration (module docstring, "One way")."""
+        if self.posture is None:
+            return self.ik(tcp_world, q, refine=GOAL_REFINE, count=count)
+        goal = self.kin.world_to_chain(tcp_world, q)
+        q7, ok, _, _ = self.kin.ik(goal, self.posture, self.kin.config)
+        if ok:
+            q7 = toward_posture(self.kin, goal, q7, self.posture, POSTURE_REFINE, 0.2)
+        return self._motor(q, q7, ok, count)
+
+    def _motor(self, q: np.ndarray, q7: np.ndarray, ok: bool, count: bool) -> tuple[np.ndarray, bool]:
         if not ok and count:
             self.ik_failures += 1
         out = np.array(q, dtype=np.float64)
@@ -271,17 +346,22 @@ class ExpertContext:
         """Solve IK for each candidate TCP pose (4, 4) (each warm-started at q) and return the solution
         reached soonest from q (smallest max over joints of |Δq| / max_velocity) among those that converged
         with every arm joint at least `margin` rad inside its limits, and its index. When none qualifies:
-        the best-effort solution of the first candidate and index -1 (counted in `ik_failures`)."""
+        the best-effort solution of the first candidate and index -1 (counted in `ik_failures`).
+        With a posture: each solved from the posture, and the one nearest it wins (one rule for every scene)."""
         best: tuple[float, np.ndarray, int] | None = None
         fallback = None
         vmax = self.spec.max_velocity[ARM]
+        half = (self.upper[ARM] - self.lower[ARM]) / 2.0
         for i, cand in enumerate(candidates):
-            sol, ok = self.ik(cand, q, refine=GOAL_REFINE)
+            sol, ok = self.ik_goal(cand, q)
             if fallback is None:
                 fallback = sol
             inside = np.all(sol[ARM] >= self.lower[ARM] + margin) and np.all(sol[ARM] <= self.upper[ARM] - margin)
             if ok and inside:
-                cost = float(np.max(np.abs(sol[ARM] - np.asarray(q)[ARM]) / vmax))
+                if self.posture is None:
+                    cost = float(np.max(np.abs(sol[ARM] - np.asarray(q)[ARM]) / vmax))
+                else:
+                    cost = float(np.sum(((sol[ARM] - self.posture) / half) ** 2))
                 if best is None or cost < best[0]:
                     best = (cost, sol, i)
         if best is None:
@@ -293,7 +373,10 @@ class ExpertContext:
         """Motor vector (13,) with the TCP `dz` m straight above the grasp candidate `ik_best` picks from
         q (solved warm-started at that grasp solution, so descending from it is a short move)."""
         grasp, _ = self.ik_best(candidates, q)
-        return self.ik(translated(self.tcp_pose(grasp), dz=dz), grasp, refine=GOAL_REFINE, count=True)[0]
+        above = translated(self.tcp_pose(grasp), dz=dz)
+        if self.posture is None:
+            return self.ik(above, grasp, refine=GOAL_REFINE, count=True)[0]
+        return self.ik_goal(above, grasp, count=True)[0]
 
     def step_rate(self, speed: float) -> np.ndarray:
         """(13,) the largest per-step change a move at `speed` × max_velocity makes."""

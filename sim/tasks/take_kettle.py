@@ -18,9 +18,12 @@ Grasping uses the twin's grasp assist (sim.grasp), the same for every policy.
 
 Expert (`TakeKettleExpert`, via `make_expert()`): drive forward to the working pose while the arm
 moves above the handle's grip bar; approach and descend onto the bar top-down with the gripper yaw
-across the bar at the handle's CURRENT yaw (of the two mirror choices, the one reached sooner);
-close; lift by EXPERT_LIFT m; hold until the episode ends. Each phase plans from the kettle pose
-observed when it starts.
+across the bar at the handle's CURRENT yaw; close; lift by EXPERT_LIFT m; hold until the episode
+ends. Each phase plans from the kettle pose observed when it starts. One way (sim.experts, "One
+way"): every goal is solved from the reference posture KETTLE_POSTURE and pulled towards it, and of
+the two mirror grasp yaws the one whose solution lies nearer that posture wins — before
+2026-12-21 the expert took "the one reached sooner" from the current arm pose, and its
+demonstrations split between three arm branches inside one start × placement cell.
 """
 from __future__ import annotations
 
@@ -51,6 +54,9 @@ HOLD_STEPS = 10  # control steps (1 s at 10 Hz)
 EXPERT_LIFT = 0.16  # m
 SQUEEZE = 0.005  # m, the closing target lies this far inside the bar's faces
 WORK_X = 0.0
+#: The expert's reference arm posture r_j1..r_j7 [rad]: the nominal scene's pre-grasp configuration of the
+#: branch most of the old demonstrations took (j3 ≈ −1.56, j5 ≈ +1.69; docs/datasets.md, "One way").
+KETTLE_POSTURE = (1.69, -0.58, -1.56, 1.78, 1.69, -1.63, 0.40)
 
 
 @register
@@ -113,7 +119,7 @@ class TakeKettleExpert(PhaseExpert):
 
     def __init__(self, task: TakeKettle) -> None:
         self.task = task
-        super().__init__(ExpertContext(task.world.robot))
+        super().__init__(ExpertContext(task.world.robot, posture=KETTLE_POSTURE))
 
     def grasp_candidates(self) -> list[np.ndarray]:
         """TCP poses (4, 4) pinching the grip bar top-down: both mirror yaws along the bar."""

@@ -76,9 +76,12 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     assert len(shipped) >= 4
     for path in shipped:
         # fields added after a checkpoint was trained read as their defaults (what loading it does)
-        recorded = config_to_dict(train_config_from_dict(json.loads(path.read_text())["train_config"], str(path)))
+        meta = json.loads(path.read_text())
+        recorded = config_to_dict(train_config_from_dict(meta["train_config"], str(path)))
         resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_look.toml",
                                                  {"model.variant": recorded["model"]["variant"]}))
+        if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
+            resolved.pop("stage2"), recorded.pop("stage2")
         assert resolved == recorded, path
 
 

@@ -104,13 +104,13 @@ def test_cli_trains_end_to_end_in_a_subprocess(dataset_dir, tmp_path):
     cfg = tmp_path / "tiny.toml"
     cfg.write_text('recipe = "cpu"\n[model]\nimage_height = 16\nimage_width = 32\nchannels = [4, 4, 4]\n'
                    'num_points = 2\npoint_hidden = 8\nmotor_hidden = 8\n[optim]\nbatch_size = 2\n'
-                   '[run]\nbf16 = false\nlog_every = 1\n')
+                   '[run]\nbf16 = false\ncompile = false\nlog_every = 1\n[stage2]\nsteps = 2\nbatch_size = 2\nwarmup_steps = 1\n')
     code = ("import argparse, sys; from msarnn.train import add_cli; p = argparse.ArgumentParser(); "
             "s = p.add_subparsers(); add_cli(s); a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))")
     out = subprocess.run([sys.executable, "-c", code, "train", "--data", str(dataset_dir), "--out", str(tmp_path / "r"),
                           "--config", str(cfg), "--steps", "2", "--seed", "5"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "step      2/2" in out.stdout
+    assert "step      2/4" in out.stdout and "stage 2: cached" in out.stdout and "step      4/4" in out.stdout
     assert load_checkpoint(tmp_path / "r").meta["train_config"]["run"]["seed"] == 5
 
 

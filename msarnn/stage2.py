@@ -1,0 +1,224 @@
+"""Stage 2 of the staged recipe: the hierarchical LSTM alone, on cached attention points, on whole episodes.
+
+    cache = cache_points(model, data, train_idx + val_idx, cfg)     # the frozen encoder, once
+    sampler = PointSampler(cache, train_idx, normalizer, data, cfg)
+    optimizer = stage2_optimizer(model, cfg)
+    metrics = stage2_step(model, optimizer, sampler.batch(k), k, cfg)   # k = 0 .. stage2.steps - 1
+    val = evaluate_cached(model, cache, val_idx, normalizer, data, cfg)
+
+Why (../shared/notes/pilot-staged-training-2026-12-21.md, docs/model.md "Staged training"): stage 1
+trains the whole model on 50-step windows whose recurrent state starts from zero mid-episode, a few
+sequences per update; the encoder learns where to look, but the recurrent core never sees an episode
+from its start and gets few updates. Stage 2 freezes the encoder, so its points can be computed once;
+an update then costs only the recurrent core's forward and backward over whole episodes.
+
+The cache (`PointCache`): for every episode e and copy k, points (T_e, 2, N, 2) — eye 0 left, 1 right —
+from the encoder exactly as the online policy of the stage-2 checkpoint runs it (eval mode, BatchNorm
+folded, msarnn.model.fold_for_inference; float32 unless stage2.points_bf16, and the policy follows
+that flag: msarnn.online.train_bf16), on the training-time resize of the frames. Copy 0
+is the clean frames; copies 1..`stage2.copies` of training episodes are the frames under the recipe's
+per-sequence augmentation (msarnn.data), drawn from np.random.default_rng((seed, 17, e, k)), so the
+recurrent core sees the points move as they do when the light changes. Validation uses copy 0.
+
+Batches (`PointSampler.batch(k)`): B = stage2.batch_size whole training episodes (a fresh permutation
+every epoch, as msarnn.data), each with a random one of its copies, padded and masked; motor inputs
+with the recipe's input noise (data.motor_noise per step, data.motor_offset_noise per sequence),
+targets clean. A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
+
+Loss: the project's L = L_j + α·L_p (msarnn.loss) with α = stage2.alpha; the point targets are the
+cached points at t+1 (fixed: the encoder does not move). The chunk head, when the model has one,
+keeps its term. Learning rate: linear warm-up over stage2.warmup_steps, cosine to lr_min_ratio.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from msarnn.config import TrainConfig
+from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught
+from msarnn.loss import msarnn_loss
+from msarnn.model import MSARNN, SequenceOutput
+
+
+@dataclass
+class PointCache:
+    """points[e][k]: (T_e, 2, N, 2) float32 tensor, the frozen encoder's points of episode e's copy k."""
+
+    points: dict[int, list[torch.Tensor]]
+
+    def copies(self, e: int) -> int:
+        return len(self.points[e])
+
+
+@torch.no_grad()
+def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val_idx: Sequence[int],
+                 cfg: TrainConfig, chunk: int = 150) -> PointCache:
+    """The points of every frame of `train_idx` (clean + stage2.copies augmented copies) and `val_idx` (clean).
+    Leaves the model in eval mode with a folded encoder (the weights untouched)."""
+    model.fold_for_inference()
+    model.set_bf16(cfg.stage2.points_bf16)
+    device = next(model.parameters()).device
+    out: dict[int, list[torch.Tensor]] = {}
+    train = set(train_idx)
+    for e in sorted(set(train_idx) | set(val_idx)):
+        frames = data.images[e]
+        copies = []
+        for k in range(1 + (cfg.stage2.copies if e in train else 0)):
+            f = frames.float().div_(255.0)
+            if k > 0:
+                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), cfg.data)
+            pts = []
+            for s in range(0, f.shape[0], chunk):
+                part = f[s:s + chunk].to(device)
+                pl, pr = model.extract_points(part[:, 0], part[:, 1])
+                pts.append(torch.stack([pl, pr], dim=1).float().cpu())
+            copies.append(torch.cat(pts, 0))
+        out[e] = copies
+    return PointCache(out)
+
+
+@dataclass
+class PointBatch:
+    points: torch.Tensor    # (B, T, 2, N, 2) cached points P_t (eye 0 left, 1 right)
+    motor: torch.Tensor     # (B, T, D) normalized, clean: the targets
+    motor_in: torch.Tensor  # (B, T, D) the model's motor input (noise added in training)
+    mask: torch.Tensor      # (B, T) bool
+
+    def to(self, device) -> "PointBatch":
+        return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device))
+
+
+def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int]) -> PointBatch:
+    t_max = max(p.shape[0] for p in points)
+    ps, ms, masks = [], [], []
+    for p, m in zip(points, motors):
+        m = torch.as_tensor(m, dtype=torch.float32)
+        t = p.shape[0]
+        if t < t_max:  # repeat the last step; masked out of the loss
+            p = torch.cat([p, p[-1:].expand(t_max - t, *p.shape[1:])], 0)
+            m = torch.cat([m, m[-1:].expand(t_max - t, m.shape[1])], 0)
+        ps.append(p)
+        ms.append(m)
+        masks.append(torch.arange(t_max) < t)
+    motor = torch.stack(ms)
+    batch = PointBatch(torch.stack(ps), motor, motor, torch.stack(masks))
+    return mask_untaught(batch, firsts)
+
+
+class PointSampler:
+    """Deterministic batches of whole episodes' cached points: `batch(k)` depends only on (seed, k) and the data."""
+
+    def __init__(self, cache: PointCache, indices: Sequence[int], normalizer: MotorNormalizer, data: EpisodeData,
+                 cfg: TrainConfig) -> None:
+        if not indices:
+            raise ValueError("stage 2 needs at least one training episode")
+        self.cache, self.indices, self.data, self.cfg = cache, list(indices), data, cfg
+        self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
+        self._perm: dict[int, np.ndarray] = {}
+
+    def _episode(self, j: int) -> int:
+        n = len(self.indices)
+        epoch, pos = divmod(j, n)
+        if epoch not in self._perm:
+            self._perm = {epoch: np.random.default_rng([self.cfg.run.seed, 19, epoch]).permutation(n)}
+        return self.indices[int(self._perm[epoch][pos])]
+
+    def batch(self, k: int) -> PointBatch:
+        cfg = self.cfg
+        rng = np.random.default_rng([cfg.run.seed, 23, k])
+        bs = cfg.stage2.batch_size
+        eps = [self._episode(k * bs + i) for i in range(bs)]
+        points = [self.cache.points[e][int(rng.integers(0, self.cache.copies(e)))] for e in eps]
+        batch = _collate(points, [self.motor[e] for e in eps], [self.data.first_target(e) for e in eps])
+        d = cfg.data
+        if d.motor_noise > 0 or d.motor_offset_noise > 0:
+            b, t, dim = batch.motor.shape
+            noise = rng.standard_normal(size=(b, t, dim)) * d.motor_noise
+            noise = noise + rng.standard_normal(size=(b, 1, dim)) * d.motor_offset_noise
+            batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
+        return batch
+
+    def epochs(self, steps: int) -> float:
+        return steps * self.cfg.stage2.batch_size / len(self.indices)
+
+
+def forward_cached(model: MSARNN, batch: PointBatch) -> SequenceOutput:
+    """The model's SequenceOutput over a batch of cached points (the fast HLSTM sequence forward)."""
+    p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
+    seq = model.hlstm.sequence(p_left, p_right, batch.motor_in)
+    chunk = None
+    if model.config.chunk_horizon > 0:
+        b, t = batch.motor.shape[:2]
+        chunk = model.chunk_head(seq.h_motor).reshape(b, t, model.config.chunk_horizon, model.config.motor_dim)
+    return SequenceOutput(p_left, p_right, seq.pred_left, seq.pred_right, seq.pred_motor, chunk)
+
+
+def stage2_parameters(model: MSARNN) -> list[torch.nn.Parameter]:
+    """What stage 2 trains: the hierarchical LSTM and, when present, the chunk head (never the encoder)."""
+    params = list(model.hlstm.parameters())
+    if model.config.chunk_horizon > 0:
+        params += list(model.chunk_head.parameters())
+    return params
+
+
+def stage2_optimizer(model: MSARNN, cfg: TrainConfig) -> torch.optim.Optimizer:
+    s = cfg.stage2
+    return torch.optim.Adam(stage2_parameters(model), lr=s.lr, weight_decay=s.weight_decay)
+
+
+def lr2_at(k: int, cfg: TrainConfig) -> float:
+    """Stage 2's learning rate at its update k (0-based): linear warm-up, then cosine to lr_min_ratio·lr."""
+    s = cfg.stage2
+    if s.warmup_steps and k < s.warmup_steps:
+        return s.lr * (k + 1) / s.warmup_steps
+    frac = min(1.0, (k - s.warmup_steps) / max(1, s.steps - s.warmup_steps))
+    return s.lr * (s.lr_min_ratio + (1 - s.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+
+
+def stage2_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch: PointBatch, k: int, cfg: TrainConfig) -> dict:
+    """One stage-2 update k (0-based) over one PointBatch; returns its metrics (FloatingPointError if not finite)."""
+    lr = lr2_at(k, cfg)
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    out = forward_cached(model, batch)
+    terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
+                        chunk_weight=cfg.optim.chunk_weight)
+    optimizer.zero_grad(set_to_none=True)
+    terms.total.backward()
+    if cfg.stage2.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(stage2_parameters(model), cfg.stage2.grad_clip)
+    optimizer.step()
+    loss = float(terms.total.detach())
+    if not math.isfinite(loss):
+        raise FloatingPointError(f"stage 2 update {k + 1}: loss is {loss}; lower stage2.lr or set stage2.grad_clip")
+    metrics = {"loss": loss, "joint": terms.joint.item(), "motor": terms.motor.item(), "smooth": terms.smooth.item(),
+               "points": terms.points.item(), "alpha": cfg.stage2.alpha, "lr": lr}
+    if terms.chunk is not None:
+        metrics["chunk"] = terms.chunk.item()
+    return metrics
+
+
+@torch.no_grad()
+def evaluate_cached(model: MSARNN, cache: PointCache, indices: Sequence[int], normalizer: MotorNormalizer,
+                    data: EpisodeData, cfg: TrainConfig) -> dict:
+    """Mean loss terms over the clean copies of whole episodes `indices` (weighted by their valid steps)."""
+    sums: dict[str, float] = {}
+    weight = 0.0
+    bs = cfg.stage2.batch_size
+    for s in range(0, len(indices), bs):
+        eps = list(indices[s:s + bs])
+        batch = _collate([cache.points[e][0] for e in eps], [normalizer.normalize(data.motor[e]) for e in eps],
+                         [data.first_target(e) for e in eps])
+        out = forward_cached(model, batch)
+        terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
+                            chunk_weight=cfg.optim.chunk_weight)
+        w = float(batch.mask[:, 1:].sum())
+        for key in ("total", "joint", "motor", "smooth", "points", "chunk"):
+            if getattr(terms, key) is not None:
+                sums[key] = sums.get(key, 0.0) + w * float(getattr(terms, key))
+        weight += w
+    return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}

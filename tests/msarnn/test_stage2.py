@@ -1,0 +1,133 @@
+"""Staged training: the fast HLSTM sequence forward, stage 2 inside `msarnn train`, --stage1, resume."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+import torch
+
+from msarnn import checkpoint as ckpt_io
+from msarnn.config import ConfigError, StageTwoConfig, apply_dict, validate
+from msarnn.hlstm import HierarchicalLSTM
+from msarnn.train import seed_config_from_stage1, train
+
+from conftest import tiny_train_config, write_synthetic_dataset
+
+
+@pytest.mark.parametrize("point_hidden,motor_hidden", [(16, 16), (12, 20)])
+def test_sequence_equals_the_step_loop_in_outputs_and_gradients(point_hidden, motor_hidden):
+    torch.manual_seed(0)
+    ref = HierarchicalLSTM(5, 13, point_hidden, motor_hidden).double()
+    fast = HierarchicalLSTM(5, 13, point_hidden, motor_hidden).double()
+    fast.load_state_dict(ref.state_dict())
+    b, t = 3, 17
+    pl, pr, m = torch.rand(b, t, 5, 2).double(), torch.rand(b, t, 5, 2).double(), torch.randn(b, t, 13).double()
+    state = type(ref.initial_state(b))(*[torch.randn_like(x).double() for x in ref.initial_state(b)])
+    outs, s = [], state
+    for i in range(t):
+        ol, orr, oj, s = ref.step(pl[:, i], pr[:, i], m[:, i], s)
+        outs.append((ol, orr, oj, s.h_motor))
+    ref_l, ref_r, ref_j, ref_h = (torch.stack(v, 1) for v in zip(*outs))
+    seq = fast.sequence(pl, pr, m, state)
+    for a, b_ in ((seq.pred_left, ref_l), (seq.pred_right, ref_r), (seq.pred_motor, ref_j), (seq.h_motor, ref_h)):
+        assert torch.allclose(a, b_, atol=1e-12)
+    for a, b_ in zip(seq.state, s):
+        assert torch.allclose(a, b_, atol=1e-12)
+    w = torch.randn_like(ref_j)
+    ((ref_j * w).sum() + ref_l.square().sum() + ref_r.sum() + s.h_high.sum()).backward()
+    ((seq.pred_motor * w).sum() + seq.pred_left.square().sum() + seq.pred_right.sum() + seq.state.h_high.sum()).backward()
+    for (name, p_ref), p_fast in zip(ref.named_parameters(), fast.parameters()):
+        assert torch.allclose(p_ref.grad, p_fast.grad, rtol=1e-9, atol=1e-12), name
+
+
+def staged_config(stage1_steps=4, stage2_steps=6):
+    cfg = tiny_train_config(steps=stage1_steps)
+    return replace(cfg, stage2=StageTwoConfig(steps=stage2_steps, batch_size=2, copies=2, checkpoint_every=3,
+                                              val_every=3, warmup_steps=2))
+
+
+def weights(path):
+    return ckpt_io.load_checkpoint(path).state_dict
+
+
+@pytest.fixture
+def data(tmp_path):
+    return write_synthetic_dataset(tmp_path / "data", n=6)
+
+
+def test_stage2_trains_only_the_recurrent_core_and_records_each_stage(data, tmp_path):
+    run = tmp_path / "run"
+    result = train(staged_config(), data, run, quiet=True, log=lambda m: None)
+    assert result.steps == 10 and result.checkpoint.name == "step_00000010"
+    s1, s2 = weights(ckpt_io.step_dir(run, 4)), weights(result.checkpoint)
+    enc = [k for k in s1 if k.startswith("encoder.")]
+    assert enc and all(torch.equal(s1[k], s2[k]) for k in enc)          # frozen: bit-identical, BN stats too
+    assert any(not torch.equal(s1[k], s2[k]) for k in s1 if k.startswith("hlstm."))
+    stages = json.loads((run / "stages.json").read_text())
+    assert stages["stage1"]["updates"] == 4 and stages["stage2"]["updates"] == 6
+    assert stages["stage2"]["val"]["motor"] > 0 and stages["stage2"]["sec_per_update"] > 0
+    meta = ckpt_io.load_checkpoint(result.checkpoint).meta
+    assert meta["metrics"]["stage"] == 2 and meta["train_config"]["stage2"]["steps"] == 6
+    # stage 1's last checkpoint survives pruning (keep_checkpoints = 2)
+    names = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert "step_00000004" in names and names[-1] == "step_00000010"
+
+
+class Stop(Exception):
+    pass
+
+
+def test_a_run_killed_in_stage2_resumes_to_the_uninterrupted_result(data, tmp_path):
+    whole = train(staged_config(), data, tmp_path / "whole", quiet=True, log=lambda m: None)
+
+    def stop_at(done, metrics):
+        if done == 8:  # after stage 2's checkpoint at step 7
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(staged_config(), data, tmp_path / "cut", quiet=True, log=lambda m: None, on_step=stop_at)
+    resumed = train(staged_config(), data, tmp_path / "cut", quiet=True, log=lambda m: None)
+    assert resumed.resumed_from == 7
+    a, b = weights(whole.checkpoint), weights(resumed.checkpoint)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_stage1_checkpoint_starts_a_run_at_stage2(data, tmp_path):
+    first = train(replace(staged_config(), stage2=StageTwoConfig()), data, tmp_path / "s1", quiet=True, log=lambda m: None)
+    cfg = seed_config_from_stage1(staged_config(stage1_steps=999), first.checkpoint)
+    assert cfg.optim.steps == 4 and cfg.stage2.steps == 6           # stage 1's config, the asked stage 2
+    result = train(cfg, data, tmp_path / "s2", quiet=True, log=lambda m: None, stage1=first.checkpoint)
+    assert result.steps == 10 and result.resumed_from == 4
+    stages = json.loads((tmp_path / "s2" / "stages.json").read_text())
+    assert stages["stage1"]["from_checkpoint"] == str(first.checkpoint)
+    # the same as running both stages in one go
+    whole = train(staged_config(), data, tmp_path / "whole", quiet=True, log=lambda m: None)
+    a, b = weights(whole.checkpoint), weights(result.checkpoint)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_stage1_refuses_other_data_and_unfinished_checkpoints(data, tmp_path):
+    keep_all = staged_config()
+    keep_all = replace(keep_all, stage2=StageTwoConfig(), run=replace(keep_all.run, keep_checkpoints=5))
+    first = train(keep_all, data, tmp_path / "s1", quiet=True, log=lambda m: None)
+    other = write_synthetic_dataset(tmp_path / "other", n=8)
+    cfg = seed_config_from_stage1(staged_config(), first.checkpoint)
+    with pytest.raises(ckpt_io.CheckpointError, match="trained on other episodes"):
+        train(cfg, other, tmp_path / "x", quiet=True, log=lambda m: None, stage1=first.checkpoint)
+    same_names = write_synthetic_dataset(tmp_path / "same-names", n=6, T=14)   # other demonstrations, same names
+    with pytest.raises(ckpt_io.CheckpointError, match="other demonstrations under the same names"):
+        train(cfg, same_names, tmp_path / "w", quiet=True, log=lambda m: None, stage1=first.checkpoint)
+    early = ckpt_io.step_dir(tmp_path / "s1", 2)
+    with pytest.raises(ckpt_io.CheckpointError, match="not a finished stage 1"):
+        train(cfg, data, tmp_path / "y", quiet=True, log=lambda m: None, stage1=early)
+    with pytest.raises(ConfigError, match=r"--stage1 needs \[stage2\] steps"):
+        train(replace(cfg, stage2=StageTwoConfig()), data, tmp_path / "z", quiet=True, log=lambda m: None,
+              stage1=first.checkpoint)
+
+
+def test_stage2_config_is_validated():
+    with pytest.raises(ConfigError, match=r"\[stage2\] steps must be ≥ 0"):
+        validate(apply_dict(tiny_train_config(), {"stage2": {"steps": -1}}))
+    with pytest.raises(ConfigError, match="batch_sizes"):
+        apply_dict(tiny_train_config(), {"stage2": {"batch_sizes": 4}})
