@@ -14,6 +14,7 @@ import io
 from pathlib import Path
 
 from dataio.atomic import atomic_write_text
+from dataio.jsonl import open_log, repair_cut_line
 
 # MSARNN's columns (the baselines declare their own)
 CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "chunk", "alpha", "lr", "sec_per_step",
@@ -27,6 +28,7 @@ class CsvLog:
     def __init__(self, path: Path, fields: list[str], start_step: int, float_format: str | None = None):
         self.path, self.fields, self.float_format = Path(path), list(fields), float_format
         rows = []
+        repair_cut_line(self.path)  # a row cut by a kill would be read as a short row (dataio.jsonl)
         if self.path.exists():
             with open(self.path, newline="") as f:
                 rows = [r for r in csv.DictReader(f) if r.get("step", "").isdigit() and int(r["step"]) <= start_step]
@@ -38,7 +40,7 @@ class CsvLog:
 
     def add(self, row: dict) -> None:
         fmt = self.float_format
-        with open(self.path, "a", newline="") as f:
+        with open_log(self.path, newline="") as f:
             csv.DictWriter(f, fieldnames=self.fields).writerow(
                 {k: (format(v, fmt) if fmt and isinstance(v, float) else v) for k, v in
                  ((k, row.get(k, "")) for k in self.fields)})

@@ -46,7 +46,10 @@ from dataio.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, 
 from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
-from studies.jobs import append_record, executor, run_jobs
+from dataio.atomic import atomic_write_text
+from dataio.fingerprint import fingerprint_differences
+from dataio.jsonl import append_record, open_log, repair_cut_line
+from studies.jobs import executor, run_jobs
 from studies.scenario import EpisodeSpec
 
 HORIZON = 150
@@ -186,12 +189,34 @@ class Attempt:
 
 
 def run_attempt(attempt: Attempt) -> dict:
-    """Run one attempt (in a worker) with the one episode runner; returns its attempts-log record."""
+    """Run one attempt (in a worker) with the one episode runner; returns its attempts-log record,
+    with the fingerprint of its episode spec (studies.provenance)."""
+    from studies.provenance import episode_fingerprint
     from studies.rollout import run_scenario_episode
 
     rec = run_scenario_episode(attempt.spec, attempt.policy, recorder=attempt.recorder, visuals=False)
     return {"attempt": attempt.index, "seed": attempt.spec.seed, "success": rec["success"], "stages": rec["stages"],
-            "n_clipped": rec["clipped"], "n_refused": rec["refused"], "wall_s": rec["duration_s"], **attempt.log}
+            "n_clipped": rec["clipped"], "n_refused": rec["refused"], "wall_s": rec["duration_s"], **attempt.log,
+            "fingerprints": {"episode": episode_fingerprint(attempt.spec)}}
+
+
+def check_attempt_log(log: Path, make_attempt: Callable[[int], Attempt]) -> None:
+    """Refuse (InputError, one line) a resume whose attempts log holds an attempt recorded for another
+    episode than this run's attempt of the same index (the code or the settings changed since)."""
+    from studies.provenance import episode_fingerprint
+
+    if not log.exists():
+        return
+    for no, line in enumerate(log.read_bytes().decode("utf-8", "replace").splitlines(), start=1):
+        try:
+            rec = json.loads(line)
+            a, then = int(rec["attempt"]), rec["fingerprints"]["episode"]
+        except (json.JSONDecodeError, TypeError, KeyError, ValueError):  # older lines carry no fingerprints
+            continue
+        now = episode_fingerprint(make_attempt(a).spec)
+        if then != now:
+            raise InputError(f"{log}:{no}: attempt {a} was recorded for episode {then}, this run's attempt {a} is {now} "
+                             f"(the project changed since); use another --out")
 
 
 def run_attempts(make_attempt: Callable[[int], Attempt], done: dict[int, bool], episodes: int, max_attempts: int,
@@ -208,7 +233,7 @@ def run_attempts(make_attempt: Callable[[int], Attempt], done: dict[int, bool], 
         return None if a is None else (run_attempt, (make_attempt(a),), a)
 
     pool, workers = executor("pool", max(1, workers))
-    with open(log_path, "a") as log, pool:
+    with open_log(log_path) as log, pool:
         def done_(a: int, rec: dict) -> None:
             done[a] = rec["success"]
             append_record(log, rec)
@@ -281,8 +306,11 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--out {out}: is a file; allowed: a dataset folder (created when missing)")
     if placements not in PLACEMENTS:
         raise InputError(f"--placements {placements!r}: allowed {list(PLACEMENTS)}")
+    from studies.provenance import policy_fingerprint
+
     settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON,
                 "placements": placements}
+    fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
         try:
@@ -291,9 +319,16 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
         if not isinstance(old, dict) or {k: old.get(k) for k in settings} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
+        then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
+        if then != fingerprints:
+            raise InputError(f"{out}: holds a collection whose expert differs "
+                             f"({'; '.join(fingerprint_differences(then, fingerprints))}); use another --out")
     elif out.is_dir() and any(out.glob("episode_*.npz")):
         raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
                          f"use another --out")
+    repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
+    make_attempt = _attempt_maker(task, out, seed, start_distance, placements)
+    check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
         print(f"[collect] {out}: {note}", file=sys.stderr)
@@ -302,16 +337,12 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                          f"ask for at least that many or use another --out (nothing is deleted)")
     out.mkdir(parents=True, exist_ok=True)
     if not sfile.exists():
-        sfile.write_text(json.dumps(settings, indent=2))
+        atomic_write_text(sfile, json.dumps(settings | {"fingerprints": fingerprints}, indent=2))
     kept_before = {a for a, ok in done.items() if ok}
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
 
     bar = progress(episodes, f"collect {task}", initial=min(sum(done.values()), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
-
-    def make_attempt(a: int) -> Attempt:
-        spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
-        return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
 
     run_attempts(make_attempt, done, episodes, max_attempts, out / ATTEMPTS_FILE, workers, bar)
     bar.close()
@@ -331,6 +362,13 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if len(kept) < episodes:
         summary["error"] = f"only {len(kept)} of {episodes} attempts succeeded within {max_attempts} attempts"
     return summary
+
+
+def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str) -> Callable[[int], Attempt]:
+    def make_attempt(a: int) -> Attempt:
+        spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
+        return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
+    return make_attempt
 
 
 def check_dataset(data_dir: str | Path) -> list[str]:

@@ -1,23 +1,25 @@
 """The resumable job loop that sweeps (studies.sweep) and collection (studies.collect, and studies.dagger
 through it) share.
 
-    with executor(backend, workers, address) as pool, open(log_path, "a") as log:
+    with executor(backend, workers, address) as pool, open_log(log_path) as log:   # dataio.jsonl
         run_jobs(pool, next_job, lambda tag, rec: append_record(log, rec), in_flight=2 * workers)
 
 A job is a picklable call (function, args) run in a worker process (or a Ray task); `next_job(n)` is
 asked for the next one whenever fewer than `in_flight` run (n of them now) and returns
 (function, args, tag) or None for "nothing to start now"; every result comes back on this process
 through `on_done(tag, result)`, in completion order, which records it at once (`append_record`:
-one JSON line, flushed and fsynced), so a killed run loses at most the jobs in flight and a resume
+one JSON line, flushed and fsynced, into a log opened by `dataio.jsonl.open_log`, which first
+repairs a line cut by an earlier kill), so a killed run loses at most the jobs in flight and a resume
 skips every recorded one. The loop ends when nothing runs and `next_job` has nothing to start.
 """
 from __future__ import annotations
 
-import json
 import multiprocessing as mp
 import os
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from typing import Any, Callable
+
+from dataio.jsonl import append_record, open_log  # noqa: F401  (re-exported: the loop's callers append with it)
 
 BACKENDS = ("pool", "ray")
 
@@ -61,8 +63,3 @@ def run_jobs(pool: Executor, next_job: NextJob, on_done: Callable[[Any, Any], No
         fill()
 
 
-def append_record(log, record: dict) -> None:
-    """One JSON line, flushed and fsynced: once this returns, a resume sees the record."""
-    log.write(json.dumps(record) + "\n")
-    log.flush()
-    os.fsync(log.fileno())

@@ -19,18 +19,21 @@ safety -> network -> the robot's safety and servo).
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from robot_hal.loop import PolicyAction, run_episode
-from robot_hal.real_driver import HardwareFault, RealRobotDriver
+from dataio.atomic import atomic_write_text
+from dataio.jsonl import append_record, open_log, repair_cut_line
+from robot_hal.real_driver import HardwareFault, HardwareNotConfigured, RealRobotDriver
 from studies.report import EPISODES_FILE, load_episodes, write_report
-from studies.jobs import append_record
 from studies.policies import EXPERT, load_policy, policy_name as default_name
 from studies.rollout import episode_record
-from studies.scenario import ScenarioError, load_scenario
+from studies.provenance import check_resume, episode_fingerprint, policy_fingerprint, scenario_fingerprint, study_fingerprint
+from studies.scenario import ScenarioError, Sweep, load_scenario
 
 
 class PrivilegedExpert:
@@ -61,35 +64,53 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
     if episodes is not None:
         scn = scn.with_episodes(episodes)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     log_path = out / EPISODES_FILE
     if log_path.exists() and log_path.stat().st_size > 0 and not resume:
         raise FileExistsError(f"{out} already holds {EPISODES_FILE}; pass --resume to continue it or use another --out")
     name = policy_name or default_name(policy_ref)
-    done = {r["episode"] for r in load_episodes(out) if r["policy"] == name} if log_path.exists() else set()
     driver = RealRobotDriver.from_config(robot_config)
+    driver.require_ready("run `eval --robot`")  # the API's one line of what is missing, before anything is written
+    transport = driver.transport
+    if not hasattr(transport, "episode_hint"):
+        driver.close()
+        raise HardwareNotConfigured(f"{robot_config}: transport.kind {driver.config.transport.kind!r} cannot serve scenario "
+                                    "episodes; networked evaluation needs the zmq transport against `msarnn serve-twin`")
+    # the server must serve this scenario: checked at hello, before the first command (robot_hal.zmq_transport)
+    transport.expect = {"task": scn.task, "scenario": scn.name, "scenario_fingerprint": scenario_fingerprint(scn)}
+    study = {"path": str(scn.path), "fingerprint": study_fingerprint(Sweep(path=scn.path, name="", description="",
+                                                                             scenarios=(scn,), policies=()))}
+    policy_fp = policy_fingerprint(policy_ref)
+    specs = {i: scn.episode(i) for i in range(scn.episodes)}
+    fps = {i: {"policy": policy_fp, "episode": episode_fingerprint(s), "study": study["fingerprint"]} for i, s in specs.items()}
+    out.mkdir(parents=True, exist_ok=True)
+    done: set[int] = set()
+    if log_path.exists():
+        repair_cut_line(log_path, note=lambda line: print(line, file=sys.stderr, flush=True))
+        records = load_episodes(out)
+        check_resume(out, records, study, {(scn.task, name): policy_fp}, {name},
+                     {(scn.task, scn.name, name, i): f["episode"] for i, f in fps.items()})
+        done = {r["episode"] for r in records if r["policy"] == name}
     if policy_ref == EXPERT:
         policy = PrivilegedExpert(driver)
     else:
         policy = load_policy(policy_ref)
         if getattr(policy, "task", None) not in (None, scn.task):
             raise ValueError(f"checkpoint {policy_ref} was trained on task {policy.task!r}; scenario {scn.path} is {scn.task!r}")
-    (out / "remote.json").write_text(json.dumps({"robot_config": str(Path(robot_config).resolve()),
+    atomic_write_text(out / "remote.json", json.dumps({"robot_config": str(Path(robot_config).resolve()),
                                                  "scenario": str(Path(scenario_path).resolve()), "policy": policy_ref},
                                                 indent=2))
     try:
-        with open(log_path, "a") as log_file:
+        with open_log(log_path) as log_file:
             for i in range(scn.episodes):
                 if i in done:
                     continue
-                spec = scn.episode(i)
-                transport = driver.transport
+                spec = specs[i]
                 transport.episode_hint = i
                 before = {k: len(v) for k, v in transport.stats.items() if isinstance(v, list)}
                 t0 = time.perf_counter()
                 ep_log = run_episode(driver, policy, spec.horizon, realtime=True)
                 twin = transport.twin or {}
-                _check_twin(twin, scn, i, robot_config)
+                _check_twin(twin, scn, i, robot_config, fps[i]["episode"])
                 stats = transport.stats
                 link = {"transport": driver.config.transport.kind, "address": driver.config.transport.address,
                         "images": driver.config.transport.images,
@@ -100,6 +121,7 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
                 rec = episode_record(spec, policy_ref, name, twin["stages"], list(twin["stages"].values())[-1], ep_log,
                                      float(twin["tcp_distance_m"]), time.perf_counter() - t0)
                 rec["link"] = link
+                rec["fingerprints"] = fps[i]
                 append_record(log_file, rec)
                 if not quiet:
                     print(f"episode {i}: {'ok' if rec['success'] else 'fail'} {rec['stages']}  observe p50 "
@@ -109,7 +131,7 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
     return write_report(out, title=f"Networked eval {scn.task}/{scn.name} via {robot_config}")
 
 
-def _check_twin(twin: dict, scn, i: int, robot_config) -> None:
+def _check_twin(twin: dict, scn, i: int, robot_config, episode_fp: str) -> None:
     if not twin.get("twin_only") or "stages" not in twin:
         raise HardwareFault(f"the robot at {robot_config} reports no twin-only task stages: networked evaluation "
                             "scores episodes on a twin server (`msarnn serve-twin`)")
@@ -117,3 +139,7 @@ def _check_twin(twin: dict, scn, i: int, robot_config) -> None:
         raise ScenarioError(scn.path, None, f"the twin server served scenario {twin.get('scenario')!r} episode "
                                             f"{twin.get('episode')}, this eval expects {scn.name!r} episode {i}: "
                                             f"start serve-twin with the same --scenario")
+    if twin.get("episode_fingerprint") not in (None, episode_fp):
+        raise ScenarioError(scn.path, None, f"the twin server's episode {i} is {twin['episode_fingerprint']}, this eval's "
+                                            f"{episode_fp} (another scenario file of the same name?): start serve-twin "
+                                            f"with the same --scenario")

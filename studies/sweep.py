@@ -15,12 +15,15 @@ where the jobs run differs — records, episodes.jsonl and resume are the same c
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from dataio.atomic import atomic_write_text
 from dataio.errors import InputError
 from dataio.progress import progress
-from studies.jobs import BACKENDS, append_record, executor, run_jobs
+from dataio.jsonl import append_record, open_log
+from studies.jobs import BACKENDS, executor, run_jobs
 from studies.report import EPISODES_FILE, load_episodes, write_report
 from studies.scenario import EpisodeSpec, ScenarioError, load_sweep
 
@@ -68,6 +71,49 @@ def check_policies(sweep) -> None:
                      where=f"scenario {scenario.path} (policy {policy.name!r})", _cache=cache)
 
 
+def _fingerprints(sweep, jobs: list[Job], base: Path) -> tuple[dict, dict, dict]:
+    """(study {path, fingerprint}, (task, policy name) -> policy fingerprint, job key -> record fingerprints)."""
+    from studies.provenance import episode_fingerprint, policy_fingerprint, study_fingerprint
+
+    study = {"path": str(sweep.path), "fingerprint": study_fingerprint(sweep)}
+    by_ref: dict[str, str] = {}
+    policies, per_job = {}, {}
+    for j in jobs:
+        if j.policy_ref not in by_ref:
+            by_ref[j.policy_ref] = policy_fingerprint(j.policy_ref, base)
+        policies[(j.spec.task, j.policy_name)] = by_ref[j.policy_ref]
+        per_job[j.key] = {"policy": by_ref[j.policy_ref], "episode": episode_fingerprint(j.spec),
+                          "study": study["fingerprint"]}
+    return study, policies, per_job
+
+
+def _check_folder(out: Path, fps: tuple, allowed: set[str]) -> None:
+    """Before a resume: repair a cut-off last record, then refuse a folder of another run (studies.provenance)."""
+    from dataio.jsonl import repair_cut_line
+    from studies.provenance import check_resume
+
+    log_path = out / EPISODES_FILE
+    repair_cut_line(log_path, note=lambda line: print(line, file=sys.stderr, flush=True))
+    folder_study = None
+    if (out / "sweep.json").is_file():
+        try:
+            folder_study = json.loads((out / "sweep.json").read_text()).get("study")
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+            folder_study = None
+    study, policies, per_job = fps
+    if isinstance(folder_study, dict) and folder_study.get("fingerprint") not in (None, study["fingerprint"]):
+        raise InputError(f"{out}: cannot resume: it holds study {folder_study.get('path')} ({folder_study.get('fingerprint')}), "
+                         f"this run is {study['path']} ({study['fingerprint']}); use another --out, or --overwrite")
+    if not log_path.exists():
+        return
+    records = load_episodes(out)
+    unchecked = check_resume(out, records, study, policies, allowed,
+                             {k: v["episode"] for k, v in per_job.items()}, folder_study if isinstance(folder_study, dict) else None)
+    if unchecked:
+        print(f"{log_path}: {unchecked} records carry no fingerprints (written before they existed): not checked",
+              file=sys.stderr, flush=True)
+
+
 def _key(rec: dict) -> tuple:
     return (rec["task"], rec["condition"], rec["policy"], rec["episode"])
 
@@ -88,18 +134,21 @@ def select_policies(sweep, names: list[str] | None):
 def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: bool = False,
               episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None,
               policies: list[str] | None = None, traces: bool = False, backend: str = "pool",
-              address: str | None = None):
+              address: str | None = None, others: tuple[str, ...] = ()):
     """Run (or resume) a sweep (a file path or a loaded `studies.scenario.Sweep`) into `out`;
     `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos; `policies`
     restricts the run to the named policies (the report covers every record in `out`); `traces`
     writes each episode's per-step arrays (points, motor-LSTM state) to OUT/traces/<episode>.npz.
     `backend` "pool" or "ray"; `address` (Ray only): None starts a local Ray instance, "auto" or
-    "ray://HOST:10001" joins a cluster; `workers` then defaults to the CPUs Ray reports."""
+    "ray://HOST:10001" joins a cluster; `workers` then defaults to the CPUs Ray reports. A resume checks
+    the folder's fingerprints first (studies.provenance); `others`: policy names another study of the
+    same file put into `out` (the demo's sweeps share one folder)."""
     if backend not in BACKENDS:
         raise ValueError(f"--backend {backend!r}: allowed {list(BACKENDS)}")
     if address is not None and backend != "ray":
         raise ValueError(f"--address {address!r} is for --backend ray only")
     sweep = load_sweep(sweep_path) if isinstance(sweep_path, (str, Path)) else sweep_path
+    allowed = {p.name for p in sweep.policies} | set(others)
     sweep = select_policies(sweep, policies)
     sweep_path = sweep.path
     if episodes is not None:
@@ -114,13 +163,18 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
     log_path = out / EPISODES_FILE
     if log_path.exists() and log_path.stat().st_size > 0 and not resume:
         raise FileExistsError(f"{out} already holds {EPISODES_FILE}; pass --resume to continue it or use another --out")
-    meta = {"sweep": str(Path(sweep_path).resolve()), "name": sweep.name,
+    jobs = sweep_jobs(sweep)
+    fps = _fingerprints(sweep, jobs, Path(sweep_path).resolve().parent)
+    if resume:
+        _check_folder(out, fps, allowed)
+    study, policy_fps, job_fps = fps
+    meta = {"sweep": str(Path(sweep_path).resolve()), "name": sweep.name, "study": study,
             "scenarios": [s.resolved() | {"_path": str(s.path)} for s in sweep.scenarios],
-            "policies": [{"name": p.name, "path": p.path, "per_task": dict(p.per_task)} for p in sweep.policies]}
-    (out / "sweep.json").write_text(json.dumps(meta, indent=2, default=str))
+            "policies": [{"name": p.name, "path": p.path, "per_task": dict(p.per_task)} for p in sweep.policies],
+            "policy_fingerprints": {f"{t}/{n}": fp for (t, n), fp in policy_fps.items()}}
+    atomic_write_text(out / "sweep.json", json.dumps(meta, indent=2, default=str))
 
     done = {_key(r) for r in load_episodes(out)} if log_path.exists() else set()
-    jobs = sweep_jobs(sweep)
     todo = [j for j in jobs if j.key not in done]
     pool, workers = executor(backend, workers, address)
     bar = progress(len(jobs), f"sweep {sweep.name}", initial=len(jobs) - len(todo), unit="ep", disable=quiet)
@@ -138,9 +192,9 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
         trace = str(out / "traces" / f"{name}.npz") if traces else None
         return _run_job, (job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace), job
 
-    with open(log_path, "a") as log, pool:
+    with open_log(log_path) as log, pool:
         def done_(job: Job, rec: dict) -> None:
-            append_record(log, rec)
+            append_record(log, rec | {"fingerprints": job_fps[job.key]})
             bar.set_postfix_str(f"{job.spec.task}/{job.spec.scenario}/{job.policy_name} #{job.spec.episode}: "
                                 f"{'ok' if rec['success'] else 'fail'}", refresh=False)
             bar.update(1)
