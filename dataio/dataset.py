@@ -95,8 +95,20 @@ def read_meta(path: str | Path) -> dict:
     return meta
 
 
+def _is_zip(path: Path) -> bool:
+    """Does the file start like a zip archive (what every .npz is, even a truncated one)?"""
+    with open(path, "rb") as f:
+        return f.read(4) in (b"PK\x03\x04", b"PK\x05\x06")
+
+
 def _read_npz(path: Path, read):
-    """`read(z)` on the open .npz; a missing, truncated or corrupt file is a DatasetError naming it."""
+    """`read(z)` on the open .npz; a missing, truncated or corrupt file is a DatasetError naming it,
+    and so is what is not an episode file at all (a folder, a video) — named as what it is."""
+    if path.is_dir():
+        raise DatasetError(f"{path}: is a folder; allowed: an episode file (episode_*.npz; `check-data` reads a folder)")
+    if path.is_file() and not _is_zip(path):
+        raise DatasetError(f"{path}: not an episode file (no .npz archive{', a ' + path.suffix + ' file' if path.suffix and path.suffix != '.npz' else ''}); "
+                           f"allowed: an episode_*.npz that `msarnn collect` wrote")
     try:
         with np.load(path, allow_pickle=False) as z:
             return read(z)

@@ -84,6 +84,28 @@ def _optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torc
     return tensors, {"param_groups": sd["param_groups"]}
 
 
+def check_resume_data(restored: "Checkpoint | None", data_dir: str | Path, run_dir: str | Path,
+                      train_episodes: list[str], val_episodes: list[str]) -> str:
+    """The dataset's fingerprint (dataio.fingerprint), after refusing to resume `restored` on other data:
+    another fingerprint (checkpoints since issue 22), or else another train/validation split. One line
+    naming both datasets."""
+    from dataio.fingerprint import dataset_fingerprint
+
+    fp = dataset_fingerprint(data_dir)
+    then = (restored.meta.get("data") or {}) if restored is not None else {}
+    if not then:
+        return fp
+    differs = (then.get("fingerprint") not in (None, fp) or
+               then.get("train_episodes", train_episodes) != train_episodes or then.get("val_episodes", val_episodes) != val_episodes)
+    if differs:
+        raise CheckpointError(
+            f"{run_dir}: cannot resume on other data: {restored.path.name} was trained on {then.get('dir')} "
+            f"({len(then.get('train_episodes', []))} + {len(then.get('val_episodes', []))} episodes, {then.get('fingerprint', 'no fingerprint')}), "
+            f"--data is {data_dir} ({len(train_episodes)} + {len(val_episodes)} episodes, {fp}); "
+            f"use another --out, or the --data it was trained on")
+    return fp
+
+
 def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: MotorNormalizer, *, step: int,
                     train_config: TrainConfig | None = None, optimizer: torch.optim.Optimizer | None = None,
                     metrics: dict | None = None, data: dict | None = None) -> Path:

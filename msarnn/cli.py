@@ -56,11 +56,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("interrupted; re-run the same command to resume", file=sys.stderr)
+    except KeyboardInterrupt as e:  # what was kept and the exact command that resumes (msarnn.interrupts)
+        from msarnn.interrupts import interrupt_message
+
+        out = getattr(args, "out", None)
+        print(interrupt_message(args.command, argv, None if out is None else str(out), getattr(e, "detail", None)),
+              file=sys.stderr)
         return 130
     except _user_errors() as e:  # bad input: the message names the file, field and allowed values
         if args.debug:

@@ -97,13 +97,14 @@ def add_make_keys(sub) -> None:
     p = _sub(sub, "make-keys", "write a CURVE server and client key pair for the robot link (and authorize the client)",
              "msarnn make-keys keys/")
     p.add_argument("folder")
+    p.add_argument("--overwrite", action="store_true", help="replace existing keys (their clients are locked out)")
     p.set_defaults(func=_cmd_make_keys)
 
 
 def _cmd_make_keys(args) -> int:
     from robot_hal.zmq_keys import make_keys
 
-    folder = make_keys(args.folder)
+    folder = make_keys(args.folder, overwrite=args.overwrite)
     print(f"wrote {folder}/server.key(_secret), {folder}/client.key(_secret), {folder}/authorized/client.key\n"
           f"server: msarnn serve-twin --keys {folder} ...;  robot config: [transport] server_key = "
           f'"{folder}/server.key", client_key = "{folder}/client.key_secret"')
@@ -183,8 +184,9 @@ def _cmd_pca(args) -> int:
     check_new_file(Path(args.out), "--out", args.overwrite)
     traces = load_traces(args.runs, task=args.task, condition=args.condition, episodes=args.episodes)
     if not traces:
-        raise FileNotFoundError(f"no MSARNN episode traces of task {args.task!r} in {', '.join(args.runs)} "
-                                f"(run the sweep with --traces)")
+        from studies.analysis import why_no_traces
+
+        raise InputError(why_no_traces(args.runs, args.task, args.condition, args.episodes))
     results = {name: motor_state_pca(eps, window=args.window) for name, eps in traces.items()}
     plot_pca(results, args.out, title=f"{args.task}: motor-LSTM hidden states (PCA)")
     print("\n".join(summary_lines(results)))
@@ -279,7 +281,8 @@ def _cmd_demo(args) -> int:
         print("msarnn demo: no shipped MSARNN checkpoint found under checkpoints/; the scripted expert runs alone")
     rows = None
     for i, sw in enumerate(sweeps):  # one folder, one report: later sweeps resume into it
-        rows = run_sweep(sw, out, workers=args.workers, resume=args.resume or i > 0, videos=1, title="msarnn demo")
+        rows = run_sweep(sw, out, workers=args.workers, resume=args.resume or i > 0, videos=1, title="msarnn demo",
+                         others=tuple(p.name for s in sweeps for p in s.policies))
     _print_rows(rows, out)
     videos = sorted((out / "videos").glob("*.mp4"))
     print(f"report: {out / 'report.md'}\nchart:  {out / 'report.png'}")
@@ -300,6 +303,7 @@ def _cmd_eval_robot(args) -> int:
     scn = load_scenario(args.scenario)
     name = policy_name(args.policy)
     out = Path(args.out or f"runs/eval-robot/{scn.task}-{scn.name}-{name}")
+    _prepare_out(out, args, "eval")
     rows = run_remote_eval(args.robot, args.policy, args.scenario, out, episodes=args.episodes, resume=args.resume)
     _print_rows(rows, out)
     print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")

@@ -41,6 +41,7 @@ from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, c
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
+from msarnn.interrupts import StopAtCheckpoint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
 from dataio.progress import log_above, progress
@@ -260,6 +261,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     device = _device(cfg)
     t0 = time.perf_counter()
     data, train_idx, val_idx, normalizer = _load_data(cfg, data_dir, restored, run_dir, log)
+    data_fp = ckpt_io.check_resume_data(restored, data_dir, run_dir, [data.names[i] for i in train_idx],
+                                        [data.names[i] for i in val_idx])  # the same data, or refused
     # the data and config are valid: only now does the run folder get written
     run_dir.mkdir(parents=True, exist_ok=True)
     save_config_toml(cfg, run_dir / "config.toml")
@@ -273,7 +276,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         f"(≈{sampler.epochs(cfg.optim.steps):.0f} epochs)")
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
-                 "val_episodes": [data.names[i] for i in val_idx]}
+                 "val_episodes": [data.names[i] for i in val_idx], "fingerprint": data_fp}
 
     losses = LossLog(run_dir, start)
     bar = progress(cfg.optim.steps, "train", initial=start, unit="step", disable=quiet)
@@ -282,6 +285,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     val_metrics: dict = {}
     last_saved = start if restored is not None else -1
     pace = _Pace()
+    stop = StopAtCheckpoint(log)  # Ctrl-C: finish the step, checkpoint, stop (msarnn.interrupts)
     model.train()
     for step in range(start, cfg.optim.steps):
         train_metrics = train_step(model, optimizer, sampler.batch(step).to(device), step, cfg)
@@ -302,7 +306,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                         "lr": train_metrics["lr"], "elapsed_s": pace.elapsed()})
             log(f"  val @ {done}: loss {val_metrics['loss']:.4g} motor MSE {val_metrics['motor']:.4g} L_p {val_metrics['points']:.3g}")
             losses.plot()
-        if done % cfg.run.checkpoint_every == 0 or last:
+        if done % cfg.run.checkpoint_every == 0 or last or stop.requested:
             ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                     optimizer=optimizer, metrics={"train": train_metrics, "val": val_metrics},
                                     data=data_info)
@@ -310,7 +314,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             last_saved = done
         if on_step is not None:
             on_step(done, train_metrics)
+        stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
 
+    stop.close()
     bar.close()
     if last_saved < cfg.optim.steps:  # resumed a finished run, or steps lowered below the checkpoint
         final = ckpt_io.step_checkpoints(run_dir)[-1]

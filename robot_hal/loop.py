@@ -19,12 +19,12 @@ so the servo watchdog brings the robot to rest — and then the error propagates
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
 
+from robot_hal.clock import SYSTEM_CLOCK, Clock
 from robot_hal.interface import ARM, BASE_X, BASE_Y, MOTOR_DOF, CommandResult, Observation, RobotInterface
 
 
@@ -175,8 +175,10 @@ def run_episode(
     home: np.ndarray | None = None,
     on_step: OnStep | None = None,
     realtime: bool = False,
+    clock: Clock = SYSTEM_CLOCK,
 ) -> EpisodeLog:
-    """Run `steps` control periods of `policy` on `robot`; see the module docstring for the order."""
+    """Run `steps` control periods of `policy` on `robot`; see the module docstring for the order.
+    `clock` (robot_hal.clock): what latencies, deadlines and sleeps use (tests pass a manual one)."""
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
     check_control_rate(robot, policy)
@@ -184,23 +186,23 @@ def run_episode(
     obs = robot.reset(home)
     policy.reset()
     records: list[StepRecord] = []
-    deadline = time.monotonic() + period
+    deadline = clock.monotonic() + period
     for t in range(steps):
-        t0 = time.perf_counter()
+        t0 = clock.perf_counter()
         try:
             action = policy.step(obs)
         except BaseException:
             robot.command(None)  # no new target: the servo watchdog stops the robot
             raise
-        latency = time.perf_counter() - t0
+        latency = clock.perf_counter() - t0
         res = robot.command(action.target)
         if on_step is not None:
             on_step(t, obs, action, res)
         overrun = 0.0
         if realtime:
-            now = time.monotonic()
+            now = clock.monotonic()
             if now < deadline:
-                time.sleep(deadline - now)
+                clock.sleep(deadline - now)
                 deadline += period
             else:
                 overrun = now - deadline

@@ -12,7 +12,10 @@ Every message is a map with
 plus the fields of its kind (FIELDS). Vectors travel as raw little-endian float64 bytes (D × 8 bytes).
 
 Kinds, client -> server:
-    hello {client}                   -> welcome {session, dof, period, names, twin}
+    hello {client}                   -> welcome {session, dof, period, names, protocol, twin}
+                                        protocol: VERSION; twin (twin-only): what the server serves —
+                                        task, scenario, scenario_fingerprint — checked by the client
+                                        (ZmqTransport.expect) before its first command
     reset {home: vec|nil, episode: int|nil, images, quality} -> obs (the robot is at home, holding)
     observe {images, quality}        -> obs {x, dx, estop, stamp, img, applied, epoch, holding, twin}
     target {x, epoch, n}             -> ack {ok, reason}   the next control-rate target, raw units;
@@ -51,7 +54,7 @@ FIELDS: dict[str, dict[str, Any]] = {
     "heartbeat": {},
     "stop": {"reason": str},
     "bye": {},
-    "welcome": {"session": str, "dof": int, "period": float, "names": list, "twin": (dict, type(None))},
+    "welcome": {"session": str, "dof": int, "period": float, "names": list, "protocol": int, "twin": (dict, type(None))},
     "obs": {"x": bytes, "dx": bytes, "estop": bool, "stamp": float, "img": (dict, type(None)), "applied": int,
             "epoch": int, "holding": bool, "twin": (dict, type(None))},
     "ack": {"ok": bool, "reason": str},

@@ -82,6 +82,15 @@ __all__ = [
 RESET_STEP_FRACTION = 0.5  # reset() ramps toward home at half the per-period step limit
 
 
+def stream_ticks_due(late: float, dt: float, timeout: float) -> tuple[int, str | None]:
+    """The stream watchdog's rule for a servo-thread wake-up `late` seconds after its tick (servo period
+    `dt`): (ticks to step now = 1 + the whole ticks missed, None), or (0, the fault) when it is later
+    than `timeout` (stream_timeout_s). Pure, so tests check it exactly."""
+    if late > timeout:
+        return 0, f"servo stream stalled: a tick was {late * 1e3:.1f} ms late (stream_timeout_s={timeout})"
+    return 1 + max(0, int(late / dt + 1e-9)), None  # 1e-9: a wake-up exactly k ticks late owes k + 1
+
+
 class RealRobotDriver(RobotInterface):
     """RobotInterface over a Transport: safety + RuckigServo streamed from a background thread."""
 
@@ -161,6 +170,10 @@ class RealRobotDriver(RobotInterface):
                 "extrinsics and joint offsets; format in docs/hardware.md)"
             )
         return out
+
+    def require_ready(self, what: str = "move") -> None:
+        """Raise HardwareNotConfigured (what is missing, one item a line) unless the driver may `what`."""
+        self._require_ready(what)
 
     def _require_ready(self, what: str) -> None:
         if self._closed:
@@ -383,10 +396,10 @@ class RealRobotDriver(RobotInterface):
             if wait > 0 and self._stop_event.wait(wait):
                 break
             late = time.monotonic() - next_t
-            if late > timeout:
-                self._set_fault(f"servo stream stalled: a tick was {late * 1e3:.1f} ms late (stream_timeout_s={timeout})")
+            due, stalled = stream_ticks_due(late, dt, timeout)
+            if stalled:
+                self._set_fault(stalled)
                 break
-            due = 1 + int(late / dt)
             with self._lock:
                 if self._pending is not None:
                     self.servo.set_target(self._pending)

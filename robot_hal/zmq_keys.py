@@ -45,11 +45,22 @@ def is_loopback(address: str) -> bool:
         return False
 
 
-def make_keys(folder: str | Path) -> Path:
-    """Write a server and a client key pair into `folder`, and authorize the client; returns folder."""
+KEY_FILES = ("server.key", "server.key_secret", "client.key", "client.key_secret", "authorized/client.key")
+
+
+def make_keys(folder: str | Path, overwrite: bool = False) -> Path:
+    """Write a server and a client key pair into `folder`, and authorize the client; returns folder.
+    Existing key files are refused (FileExistsError) unless `overwrite`: replacing a deployed robot's
+    keys locks its clients out."""
     import zmq.auth
 
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder}: is a file; allowed: a folder for the key files (created when missing)")
+    existing = [n for n in KEY_FILES if (folder / n).exists()]
+    if existing and not overwrite:
+        raise FileExistsError(f"{folder} already holds keys ({', '.join(existing)}); replacing them locks out the clients "
+                              f"that use them: pass --overwrite to make new ones, or choose another folder")
     folder.mkdir(parents=True, exist_ok=True)
     zmq.auth.create_certificates(str(folder), "server")
     zmq.auth.create_certificates(str(folder), "client")

@@ -35,14 +35,14 @@ from __future__ import annotations
 import collections
 import secrets
 import threading
-import time
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from robot_hal.clock import SYSTEM_CLOCK, Clock
 from robot_hal.interface import RobotInterface
-from robot_hal.protocol import MAX_FRAME_BYTES, ProtocolError, decode, encode, encode_images, pack_vec, unpack_vec
+from robot_hal.protocol import MAX_FRAME_BYTES, VERSION, ProtocolError, decode, encode, encode_images, pack_vec, unpack_vec
 from robot_hal.zmq_keys import SecurityError, is_loopback, load_keypair
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
@@ -55,9 +55,12 @@ class RobotServer:
     """Serves one RobotInterface; see the module docstring for timing, watchdog and rejections."""
 
     def __init__(self, backend: RobotInterface, bind: str = DEFAULT_BIND, *, keys: str | Path | None = None,
-                 log: Callable[[str], None] | None = None, max_frame_bytes: int = MAX_FRAME_BYTES) -> None:
+                 log: Callable[[str], None] | None = None, max_frame_bytes: int = MAX_FRAME_BYTES,
+                 clock: Clock = SYSTEM_CLOCK) -> None:
+        """`clock` (robot_hal.clock): the time the tick grid and the watchdog read (tests pass a manual one)."""
         import zmq
 
+        self.clock = clock
         self.backend = backend
         self.period = float(backend.control_period)
         self.dof = len(backend.spec.joints)
@@ -130,10 +133,10 @@ class RobotServer:
 
         poller = zmq.Poller()
         poller.register(self._sock, zmq.POLLIN)
-        end = None if duration is None else time.monotonic() + duration
+        end = None if duration is None else self.clock.monotonic() + duration
         try:
-            while not self._stop.is_set() and (end is None or time.monotonic() < end):
-                now = time.monotonic()
+            while not self._stop.is_set() and (end is None or self.clock.monotonic() < end):
+                now = self.clock.monotonic()
                 wait = POLL_MAX_S
                 if self.ready and self._commanding(now):
                     wait = min(wait, max(0.0, self._anchor + (self._ticks + 0.5) * self.period - now))
@@ -144,7 +147,7 @@ class RobotServer:
                         except zmq.Again:
                             break
                         self._handle(parts)
-                self._housekeeping(time.monotonic())
+                self._housekeeping(self.clock.monotonic())
         finally:
             self._close()
 
@@ -177,7 +180,7 @@ class RobotServer:
             msg = decode(parts[1], "client", self.max_frame_bytes)
         except ProtocolError as e:
             return self._reject(ident, -1, e.code, e.reason)
-        now = time.monotonic()
+        now = self.clock.monotonic()
         kind, seq = msg["k"], msg["s"]
         if ident == self.controller:
             self._last_msg = now
@@ -185,7 +188,7 @@ class RobotServer:
             if kind == "hello":
                 twin = self._call("twin_info")
                 self._send(ident, "welcome", seq, session=self.session, dof=self.dof, period=self.period,
-                           names=list(self.backend.spec.names), twin=twin)
+                           names=list(self.backend.spec.names), protocol=VERSION, twin=twin)
             elif kind == "reset":
                 self._on_reset(ident, msg)
             elif kind == "observe":
@@ -224,7 +227,7 @@ class RobotServer:
         except (ValueError, RuntimeError) as e:
             self.ready = False
             return self._reject(ident, seq, "reset", f"reset failed: {type(e).__name__}: {e}")
-        now = time.monotonic()
+        now = self.clock.monotonic()
         self.ready, self.fault, self.stopped, self.holding = True, None, None, True
         self.epoch += 1
         self.controller = ident
@@ -308,7 +311,7 @@ class RobotServer:
         if now > self._anchor + (self._ticks + 2) * self.period:  # fell behind: re-anchor, never burst
             self._anchor = now - self._ticks * self.period
         target, self._pending = self._pending, None
-        t0 = time.monotonic()
+        t0 = self.clock.monotonic()
         if target is None:
             self.stats["missed"] += 1
         else:
@@ -324,7 +327,7 @@ class RobotServer:
         self._ticks += 1
         self.stats["ticks"] += 1
         self._refresh_obs()
-        self.stats["tick_s"].append(time.monotonic() - t0)
+        self.stats["tick_s"].append(self.clock.monotonic() - t0)
 
     # ------------------------------------------------------------------ observations and replies
     def _refresh_obs(self) -> None:

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robot_hal.protocol import ProtocolError, decode, decode_images, encode, pack_vec, unpack_vec
+from robot_hal.protocol import VERSION, ProtocolError, decode, decode_images, encode, pack_vec, unpack_vec
 from robot_hal.transport import JointState, Transport, TransportError
 from robot_hal.zmq_keys import SecurityError, is_loopback, load_keypair
 
@@ -72,6 +72,9 @@ class ZmqTransport(Transport):
         self.last_obs: dict | None = None
         self.twin: dict | None = None  # twin-only facts of the latest observation (None from a real robot)
         self.episode_hint: int | None = None  # twin-only: the scenario episode the next reset should serve
+        # what the server must announce in its welcome's `twin` facts (e.g. task, scenario_fingerprint);
+        # a mismatch is refused at hello, before the first command (None: no check, a real robot)
+        self.expect: dict | None = None
         self._left = self._right = None
         self._n = self._last_target = 0  # targets sent since the last reset (the server counts the same)
         self._unacked: collections.OrderedDict[int, float] = collections.OrderedDict()
@@ -104,7 +107,22 @@ class ZmqTransport(Transport):
         w = self._request("hello", self.reset_timeout, client="robot_hal.ZmqTransport")
         if w["dof"] != self.dof:
             raise TransportError(f"robot server at {self.address} has {w['dof']} DoF; this driver expects {self.dof}")
+        if w["protocol"] != VERSION:
+            raise TransportError(f"robot server at {self.address} speaks protocol {w['protocol']}; this driver speaks {VERSION}")
+        self._check_announced(w["twin"])
         self.welcome, self.session = w, w["session"]
+
+    def _check_announced(self, twin: dict | None) -> None:
+        """Refuse a server that serves something else than `expect` asks for (one line naming what differs)."""
+        if not self.expect:
+            return
+        if twin is None:
+            raise TransportError(f"robot server at {self.address} announces no task (a real robot or an older server), "
+                                 f"but this client expects {self.expect}: run it against `msarnn serve-twin`")
+        differ = [f"{k} {twin.get(k)!r} (expected {v!r})" for k, v in self.expect.items() if twin.get(k) != v]
+        if differ:
+            raise TransportError(f"robot server at {self.address} serves another scenario: {', '.join(differ)}; "
+                                 f"start it with the same --scenario, or point the robot config at the right server")
 
     def reset_robot(self, home: np.ndarray | None) -> None:
         self._hello()  # a restarted server has a new session: say hello again

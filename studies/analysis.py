@@ -84,6 +84,33 @@ def load_traces(run_dirs: list[str | Path], task: str | None = None, condition: 
     return out
 
 
+def why_no_traces(run_dirs: list[str | Path], task: str, condition: str | None = None,
+                  episodes: int | None = None) -> str:
+    """Why `load_traces` found nothing, naming what the run folders do hold: no episode of the task
+    (the tasks there), none of the condition (the conditions there), none traced, or only policies
+    without a motor LSTM (the expert, the baselines)."""
+    from studies.report import load_episodes
+
+    recs = [r for run in map(Path, run_dirs) for r in load_episodes(run, required=TRACE_RECORD_FIELDS)]
+    where = ", ".join(map(str, run_dirs))
+    tasks = sorted({r["task"] for r in recs})
+    if task not in tasks:
+        return f"no episodes of task {task!r} in {where}; the tasks there: {', '.join(tasks) or '(none)'}"
+    recs = [r for r in recs if r["task"] == task]
+    conditions = sorted({r["condition"] for r in recs})
+    if condition is not None and condition not in conditions:
+        return (f"no episodes of condition {condition!r} of task {task!r} in {where}; "
+                f"its conditions there: {', '.join(conditions)}")
+    recs = [r for r in recs if condition is None or r["condition"] == condition]
+    if episodes is not None and not any(r["episode"] < episodes for r in recs):
+        return f"no episode index below --episodes {episodes} of task {task!r} in {where}"
+    if not any(r.get("trace") for r in recs):
+        return f"the episodes of task {task!r} in {where} have no traces (run the sweep with --traces)"
+    policies = sorted({r["policy"] for r in recs if r.get("trace")})
+    return (f"the traced episodes of task {task!r} in {where} hold no motor-LSTM states: their policies "
+            f"({', '.join(policies)}) are not MSARNN models")
+
+
 def read_trace(path: Path, key: str) -> np.ndarray | None:
     """One (T, H) array of a trace file (studies.rollout), float64; None when the file has no `key`.
     A missing, truncated or malformed file is a ReportError naming it."""

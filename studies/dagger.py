@@ -38,7 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from dataio.dataset import DatasetError, episode_path, list_episodes, load_episode, read_meta
+from dataio.atomic import atomic_write_text
 from dataio.errors import InputError
+from dataio.fingerprint import fingerprint_differences
+from dataio.jsonl import repair_cut_line
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
 from studies.collect import HORIZON, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, run_attempts
@@ -168,11 +171,24 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     demo_settings = demos / SETTINGS_FILE
     settings = {"task": task, "policy": str(policy), "demos": str(demos.resolve()), "seed": seed,
                 "takeover": [lo, hi], "start_distance": start_distance, "horizon": HORIZON}
+    from studies.provenance import policy_fingerprint
+
+    fingerprints = {"policy": policy_fingerprint(str(policy)), "expert": policy_fingerprint("expert")}
     sfile = out / DAGGER_SETTINGS
     if sfile.exists():
-        old = json.loads(sfile.read_text())
+        try:
+            old = json.loads(sfile.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise InputError(f"{sfile}: not a DAgger settings file ({e}); use another --out") from None
+        if not isinstance(old, dict):
+            raise InputError(f"{sfile}: not a DAgger settings file (not a JSON object); use another --out")
+        then_fps = old.pop("fingerprints", None)
         if old != settings:
-            raise InputError(f"{out}: holds a DAgger round made with {old}; asked for {settings}. Use another --out.")
+            raise InputError(f"{out}: holds a DAgger round made with other settings "
+                             f"({'; '.join(fingerprint_differences(old, settings))}); use another --out")
+        if isinstance(then_fps, dict) and then_fps != fingerprints:  # the learner re-trained under the same path
+            raise InputError(f"{out}: holds a DAgger round of another learner or expert "
+                             f"({'; '.join(fingerprint_differences(then_fps, fingerprints))}); use another --out")
     elif out.is_dir() and any(out.iterdir()):
         raise InputError(f"{out}: not empty and holds no {DAGGER_SETTINGS}; use another --out")
     demo_files = _check_demos(demos, task)
@@ -180,8 +196,8 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     n_demos = _link_demos(demo_files, out)
     if demo_settings.exists() and not (out / SETTINGS_FILE).exists():
         shutil.copy2(demo_settings, out / SETTINGS_FILE)
-    sfile.write_text(json.dumps(settings, indent=2))
-
+    atomic_write_text(sfile, json.dumps(settings | {"fingerprints": fingerprints}, indent=2))
+    repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[dagger] {line}", file=sys.stderr))
     done = _recorded(out)
     kept = lambda: sum(done.values())  # noqa: E731
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5

@@ -235,9 +235,13 @@ def closed_loop(policy_ref: str, task: str, episodes: int, workers: int, scenari
 def look_check(policy_ref: str, pairs: int = 4, closed_loop_episodes: int = 10, workers: int = 2, seed: int = 0,
                scenario: str | Path | None = None, log=print) -> dict:
     """All three measurements for one checkpoint (see the module docstring)."""
-    from studies.policies import load_policy, resolve_checkpoint
+    from studies.policies import kind_of, load_policy, resolve_checkpoint
 
     path = resolve_checkpoint(policy_ref)
+    kind = kind_of(path)
+    if kind != "msarnn":  # the swap and tracking measures read attention points, which only MSARNN has
+        raise InputError(f"{path}: a {kind} checkpoint; `look` measures attention points and needs an MSARNN "
+                         f"checkpoint (variant msa, sa or mono), as `export` does")
     policy = load_policy(str(path))
     if policy.task is None:
         raise InputError(f"{path}: the checkpoint does not record its task; `look` needs it")

@@ -145,6 +145,10 @@ def _check_record(rec: Any, where: str, required: tuple[str, ...] = REQUIRED_FIE
         ok = v is None or isinstance(v, bool) or (isinstance(v, int) and 0 <= v < 2**63) or isinstance(v, list)
         if not ok:
             raise ReportError(f"{where}: field {k!r}: expected a count (integer >= 0), got {v!r}")
+    fps = rec.get("fingerprints")
+    if fps is not None and (not isinstance(fps, dict) or not all(isinstance(v, str) for v in fps.values())):
+        raise ReportError(f"{where}: field 'fingerprints': expected an object of strings "
+                          f"{{policy, episode, study}} (studies.provenance), got {fps!r}")
     lat = rec.get("latency_ms")
     if lat is None:
         return
@@ -192,6 +196,7 @@ class Row:
     clipped: int = 0                   # total clipped commands
     duration_mean_s: float | None = None
     by_start: dict[str, list[int]] = field(default_factory=dict)  # start_kind -> [k, n] of the final stage
+    fingerprints: dict[str, list[str]] = field(default_factory=dict)  # "policy" / "study" -> the distinct ones
 
     @property
     def final(self) -> StageStat:
@@ -269,11 +274,13 @@ def summarize(records: Iterable[dict[str, Any]], confidence: float = 0.99) -> li
                 kn = by_start.setdefault(str(r["start_kind"]), [0, 0])
                 kn[0] += bool(r["stages"][names[-1]])
                 kn[1] += 1
+        fps = {k: sorted({r["fingerprints"][k] for r in recs if k in (r.get("fingerprints") or {})})
+               for k in ("policy", "study")}
         rows.append(Row(task=task, condition=cond, label=str(recs[0].get("label", cond)), policy=pol, n=n,
                         stages=stages, movement_mean_m=mm, movement_std_m=ms, latency_mean_ms=lm,
                         latency_std_ms=ls, refused=sum(_count(r.get("refused")) for r in recs),
                         clipped=sum(_count(r.get("clipped")) for r in recs), duration_mean_s=dm,
-                        by_start=by_start))
+                        by_start=by_start, fingerprints=fps))
     return rows
 
 
@@ -320,7 +327,20 @@ def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: f
         out.append(f"| {r.task} | {r.label} | {r.policy} | {stages} | {_cell(r.final)} | "
                    f"{_pm(r.movement_mean_m, r.movement_std_m, 100.0)} | {_pm(r.latency_mean_ms, r.latency_std_ms)} | "
                    f"{r.refused} | {r.clipped} | {starts} |")
+    out += ["", "## Fingerprints", "",
+            "What produced each row's records (studies.provenance): the policy (checkpoint content hash, or the "
+            "expert and the project version) and the study file. More than one in a cell means the row mixes runs.", "",
+            "| Task | Condition | Policy | Policy fingerprint | Study fingerprint |", "|---|---|---|---|---|"]
+    for r in rows:
+        cells = [_fingerprint_cell(r.fingerprints.get(k, [])) for k in ("policy", "study")]
+        out.append(f"| {r.task} | {r.label} | {r.policy} | {cells[0]} | {cells[1]} |")
     return "\n".join(out) + "\n"
+
+
+def _fingerprint_cell(fps: list[str]) -> str:
+    if not fps:
+        return "– (records without fingerprints)"
+    return " · ".join(fps) + (f" (**{len(fps)} different**)" if len(fps) > 1 else "")
 
 
 def plot_png(rows: list[Row], title: str = "Final-stage success (Wilson 99% CI)") -> bytes:

@@ -1,6 +1,7 @@
 """Run folders of `msarnn eval | sweep | demo`: what they hold, and never replacing one by accident.
 
-    prepare_run_folder(out, resume=False, overwrite=False)   # FileExistsError if `out` holds a run
+    prepare_run_folder(out, resume=False, overwrite=False)   # FileExistsError if `out` holds a run;
+                                                              # InputError for --resume with --overwrite
     remove_run_outputs(out)                                   # only the files a run writes
 
 A run folder holds the files in RUN_OUTPUTS (studies.sweep, studies.report) and, when asked for, videos/*.mp4
@@ -9,6 +10,8 @@ and traces/*.npz. Anything else in it (a user's notes) is never touched, not eve
 from __future__ import annotations
 
 from pathlib import Path
+
+from dataio.errors import InputError
 
 RUN_OUTPUTS = ("episodes.jsonl", "sweep.json", "report.md", "report.png", "summary.json")
 RUN_OUTPUT_GLOBS = ("videos/*.mp4", "traces/*.npz")
@@ -35,6 +38,9 @@ def prepare_run_folder(out: str | Path, resume: bool, overwrite: bool, option: s
     """Check `out` before a run starts: a file is refused; an earlier run's outputs need --resume
     (continue it) or --overwrite (remove them first; returned). Raises FileExistsError / NotADirectoryError."""
     out = Path(out)
+    if resume and overwrite:
+        raise InputError("--resume and --overwrite together: --resume continues the run in "
+                         f"{option} {out}, --overwrite replaces its results; pass one of them")
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{option} {out}: is a file; allowed: a folder (created when missing)")
     if resume or not out.is_dir():

@@ -87,12 +87,20 @@ class TwinEpisodes(RobotInterface):
 
     # ------------------------------------------------------------------ twin-only extras
     def twin_info(self) -> dict:
+        from studies.provenance import scenario_fingerprint
+
         s = self.scenario
-        return {"twin_only": True, "task": s.task, "scenario": s.name, "episodes": s.episodes, "render": self.render}
+        return {"twin_only": True, "task": s.task, "scenario": s.name, "scenario_fingerprint": scenario_fingerprint(s),
+                "episodes": s.episodes, "render": self.render}
 
     def twin_state(self) -> dict:
         task = self.world.task
+        from studies.provenance import episode_fingerprint
+
+        if getattr(self, "_episode_fp", (None,))[0] is not self.episode_spec:
+            self._episode_fp = (self.episode_spec, episode_fingerprint(self.episode_spec))
         return {"twin_only": True, "episode": self.episode_spec.episode, "scenario": self.episode_spec.scenario,
+                "episode_fingerprint": self._episode_fp[1],
                 "stages": {n: bool(f) for n, f in zip(task.stage_names, task.flags)},
                 "tcp_distance_m": self._tcp_path, "steps": self._steps}
 

@@ -18,6 +18,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from dataio.atomic import apply_umask
+
 SCALE = 2  # upscale 256×128 eyes for legibility
 
 
@@ -66,6 +68,7 @@ def _atomic_target(path: Path) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.stem + ".", suffix=path.suffix, dir=path.parent)
     os.close(fd)
+    apply_umask(tmp)  # mkstemp makes 0600; the video is as readable as any file the user writes
     return tmp
 
 

@@ -35,6 +35,7 @@ from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_d
 from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
 from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
+from msarnn.interrupts import StopAtCheckpoint
 from msarnn.losslog import CsvLog
 from msarnn.train import lr_at  # one schedule for both trainers (it reads only cfg.optim)
 
@@ -186,6 +187,9 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx],
                  "msa_checkpoint": cfg.data.msa_checkpoint or None}
+    data_info["fingerprint"] = ckpt_io.check_resume_data(restored, data_dir, run_dir, data_info["train_episodes"],
+                                                         data_info["val_episodes"])
+    stop = StopAtCheckpoint(log)  # Ctrl-C: finish the step, checkpoint, stop (msarnn.interrupts)
     losses = CsvLog(run_dir / "losses.csv", CSV_FIELDS, start, float_format=".6g")
     train_metrics: dict = {}
     val_metrics: dict = {}
@@ -224,13 +228,15 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
             losses.add({"step": done, "split": "val", **val_metrics, "lr": lr,
                         "elapsed_s": f"{time.perf_counter() - t_run:.1f}"})
             log(f"  val @ {done}: " + " ".join(f"{k} {v:.4g}" for k, v in val_metrics.items()))
-        if done % cfg.run.checkpoint_every == 0 or done == cfg.optim.steps:
+        if done % cfg.run.checkpoint_every == 0 or done == cfg.optim.steps or stop.requested:
             ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                     optimizer=optimizer, metrics={"train": train_metrics, "val": val_metrics,
                                                                   "elapsed_s": round(time.perf_counter() - t_run, 1)},
                                     data=data_info)
             ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints)
             last_saved = done
+        stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
+    stop.close()
     final = ckpt_io.step_dir(run_dir, last_saved) if last_saved >= cfg.optim.steps else ckpt_io.step_checkpoints(run_dir)[-1]
     log(f"done: {final} ({time.perf_counter() - t_run:.0f} s this session)")
     return final

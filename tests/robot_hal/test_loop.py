@@ -1,4 +1,5 @@
-"""robot_hal.loop: call order, what the log records, policy errors stop the robot, realtime pacing."""
+"""robot_hal.loop: call order, what the log records, policy errors stop the robot (realtime pacing: test_timing.py,
+on a manual clock; the wall clock's figures: benchmarks/bench_loop_timing.py)."""
 from __future__ import annotations
 
 import sys
@@ -124,19 +125,6 @@ def test_home_is_passed_to_reset():
     home[9] = 1.0
     log = run_episode(FakeRobot(), TowardGoal(home), 2, home=home)
     np.testing.assert_array_equal(log.motor[0], home)
-
-
-def test_realtime_paces_to_the_control_period_and_records_overruns():
-    robot = FakeRobot(control_rate_hz=50.0, servo_rate_hz=500.0)  # 20 ms periods keep the test short
-    t0 = time.monotonic()
-    log = run_episode(robot, TowardGoal(GOAL), 10, realtime=True)
-    elapsed = time.monotonic() - t0
-    assert elapsed >= 10 * 0.02 - 0.005
-    assert log.n_overruns <= 5  # a loaded machine may miss a few deadlines, not all
-    slow = run_episode(robot, TowardGoal(GOAL, sleep_s=0.03), 4, realtime=True)
-    assert slow.n_overruns == 4 and all(r.overrun_s >= 0.009 for r in slow.steps)
-    fast = run_episode(robot, TowardGoal(GOAL), 10)  # not realtime: no pacing, no overruns
-    assert fast.n_overruns == 0
 
 
 def test_a_policy_trained_at_another_control_rate_is_refused_before_the_robot_moves():

@@ -113,8 +113,10 @@ def test_silent_client_server_holds_within_two_control_periods(tmp_path, server)
     assert _wait(lambda: s.holding, timeout=1.0)
     assert len(s.hold_events) == 1
     when, since_fresh = s.hold_events[0]
-    assert 2 * PERIOD <= since_fresh <= 2 * PERIOD + 0.1, since_fresh
-    assert when - t_last <= 2 * PERIOD + 0.1
+    # never before two periods; the exact deadline is tested on a manual clock (test_timing.py), the
+    # wall clock's figures are a benchmark (benchmarks/bench_loop_timing.py): a loaded machine may be late here
+    assert since_fresh >= 2 * PERIOD, since_fresh
+    assert when - t_last <= 1.0
     assert s.backend.holds == 1
     # the robot comes to rest and stays there while the server keeps the time running
     assert _wait(lambda: s.backend.servo.stopped, timeout=2.0)
@@ -156,7 +158,7 @@ def test_client_killed_mid_episode_server_holds_within_two_periods(tmp_path, ser
             proc.kill()
     assert _wait(lambda: s.holding, timeout=1.0)
     when, since_fresh = s.hold_events[-1]
-    assert since_fresh <= 2 * PERIOD + 0.1 and when - t_kill <= 2 * PERIOD + 0.1
+    assert since_fresh >= 2 * PERIOD and when - t_kill <= 1.0  # exact deadline: test_timing.py
     assert _wait(lambda: s.backend.servo.stopped, timeout=2.0)
 
 

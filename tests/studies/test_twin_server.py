@@ -51,7 +51,7 @@ def test_networked_expert_episode_writes_the_in_process_record_and_matches_its_s
     assert len(recs) == 1 and rows
     net = recs[0]
     local = run_scenario_episode(scn.episode(0), "expert", "expert")
-    assert set(local) <= set(net) and set(net) - set(local) == {"link"}
+    assert set(local) <= set(net) and set(net) - set(local) == {"link", "fingerprints"}
     for key in ("task", "condition", "episode", "seed", "horizon", "start_distance", "lateral_offset"):
         assert net[key] == local[key], key
     assert net["latency_ms"]["n"] == 12 and net["link"]["observe_rtt"]["n"] >= 12
