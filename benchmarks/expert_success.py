@@ -20,7 +20,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -117,11 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  clipped steps {sum(r['clipped_steps'] for r in rows)}, IK failures {sum(r['ik_failures'] for r in rows)}; "
           f"{sum(r['wall_s'] for r in rows) / n:.2f} s per episode, {wall:.1f} s wall")
     if a.out is not None:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=a.out.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump({"args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(a).items()}, "rows": rows}, f, indent=1)
-        os.replace(tmp, a.out)
+        from dataio.atomic import atomic_write_text  # the mode the umask gives (mkstemp's is 0600)
+
+        atomic_write_text(a.out, json.dumps({"args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(a).items()},
+                                             "rows": rows}, indent=1))
     return 0 if not failed else 1
 
 

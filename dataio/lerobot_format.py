@@ -43,6 +43,7 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
+from dataio.atomic import apply_umask
 from dataio.dataset import DatasetError, Episode, list_episodes, load_episode
 
 CODEBASE_VERSION = "v3.0"
@@ -182,6 +183,7 @@ def export_lerobot(data_dir: str | Path, out: str | Path, motor_names: Sequence[
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=out.name + ".tmp-", dir=out.parent))
+    apply_umask(tmp, directory=True)  # mkdtemp makes 0700; the exported dataset is as readable as any folder the user makes
     try:
         rows: dict[str, list] = {k: [] for k in (STATE, ACTION, STAGES, "timestamp", "frame_index",
                                                  "episode_index", "index", "task_index")}

@@ -258,6 +258,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     cfg = validate(cfg)
     run_dir = Path(run_dir)
     restored = _restore(cfg, run_dir, resume)
+    if restored is None and (run_dir / "losses.csv").exists():  # said, not silent (issue 22)
+        log(f"{run_dir} holds no checkpoint (a run stopped before its first one): starting again from step 0")
     device = _device(cfg)
     t0 = time.perf_counter()
     data, train_idx, val_idx, normalizer = _load_data(cfg, data_dir, restored, run_dir, log)
@@ -312,9 +314,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                                     data=data_info)
             ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints)
             last_saved = done
+        stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
         if on_step is not None:
             on_step(done, train_metrics)
-        stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
 
     stop.close()
     bar.close()

@@ -100,6 +100,7 @@ def run_remote_eval(robot_config: str | Path, policy_ref: str, scenario_path: st
                                                  "scenario": str(Path(scenario_path).resolve()), "policy": policy_ref},
                                                 indent=2))
     try:
+        transport.connect()  # hello: the server's announcement checked against `expect`, before any command or file
         with open_log(log_path) as log_file:
             for i in range(scn.episodes):
                 if i in done:

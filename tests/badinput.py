@@ -27,6 +27,21 @@ def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:
     return code, out.out, out.err
 
 
+def check_cli_case(case, tmp_path: Path, capsys, monkeypatch) -> None:
+    """Run one bad-input case (test_bad_input.Case) in `tmp_path`: exit status 2, one line on stderr
+    holding every expected fragment, no traceback, then the case's `after` check."""
+    monkeypatch.chdir(tmp_path)  # relative defaults (runs/...) land in tmp, never in the repository
+    code, out, err = run_cli(case.argv(tmp_path), capsys)
+    lines = err.strip().splitlines()
+    assert code == 2, f"exit status {code}; stderr: {err}"
+    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err}"
+    assert "Traceback" not in err and "Traceback" not in out
+    for fragment in case.expect:
+        assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
+    if case.after is not None:
+        case.after(tmp_path)
+
+
 def checkpoint(tmp: Path, name: str = "ckpt", **meta_changes) -> Path:
     """A copy of the shipped take_kettle checkpoint; `meta_changes` set (value DELETE: remove)
     top-level fields of its checkpoint.json."""

@@ -21,8 +21,8 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from badinput import (DELETE, NOMINAL, ROOT, SHIPPED_CKPT, checkpoint, edit_json, episode, episode_log, record,
-                      run_cli, scenario, truncate)
+from badinput import (DELETE, NOMINAL, ROOT, SHIPPED_CKPT, check_cli_case, checkpoint, edit_json, episode, episode_log,
+                      record, run_cli, scenario, truncate)
 
 DOC = ROOT / "docs" / "bad-input.md"
 
@@ -449,17 +449,7 @@ def _episode_array(t: Path, key: str, value: np.ndarray) -> Path:
 # ----------------------------------------------------------------------------------------- tests
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_cli_bad_input(case: Case, tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # relative defaults (runs/...) land in tmp, never in the repository
-    argv = case.argv(tmp_path)
-    code, out, err = run_cli(argv, capsys)
-    lines = err.strip().splitlines()
-    assert code == 2, f"exit status {code}; stderr: {err}"
-    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err}"
-    assert "Traceback" not in err and "Traceback" not in out
-    for fragment in case.expect:
-        assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
-    if case.after is not None:
-        case.after(tmp_path)
+    check_cli_case(case, tmp_path, capsys, monkeypatch)
 
 
 def test_the_docs_table_lists_every_case():

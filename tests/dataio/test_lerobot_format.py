@@ -126,3 +126,16 @@ def test_bad_input_is_named(npz_dir, exported, tmp_path):
     (bad / "meta/info.json").write_text(json.dumps({"codebase_version": "v2.1", "features": {}}))
     with pytest.raises(DatasetError, match=r"old/meta/info.json: codebase_version 'v2.1'; this version reads 'v3.0' only"):
         list(read_lerobot(bad))
+
+
+def test_the_exported_folder_follows_the_umask(npz_dir, tmp_path):
+    """The export is built in a mkdtemp folder (0700) renamed into place: it now gets the umask's mode."""
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        export_lerobot(npz_dir, tmp_path / "x", MOTOR_NAMES, quiet=True)
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "x").stat().st_mode) == 0o755

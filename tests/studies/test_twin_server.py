@@ -83,3 +83,26 @@ def test_serve_twin_refuses_an_open_address_without_keys_in_one_line():
     assert proc.returncode == 2
     err = [line for line in proc.stderr.splitlines() if line.startswith("msarnn serve-twin: error:")]
     assert len(err) == 1 and "without authentication" in err[0] and "make-keys" in err[0]
+
+
+def test_a_server_of_another_task_is_refused_before_the_first_command(tmp_path):
+    """A take_kettle server and an open_microwave scenario (both named "nominal") recorded an
+    open_microwave row at 100%: the client now compares what the welcome announces before it resets."""
+    from robot_hal.transport import TransportError
+
+    kettle = load_scenario(_short_scenario(tmp_path))
+    other = tmp_path / "microwave.toml"
+    other.write_text(f'extends = "{ROOT / "scenarios/open_microwave/nominal.toml"}"\nname = "nominal"\nepisodes = 1\nhorizon = 5\n')
+    server = RobotServer(TwinEpisodes(kettle, render=False), bind="tcp://127.0.0.1:*")
+    server.start()
+    try:
+        with pytest.raises(TransportError) as e:
+            run_remote_eval(_robot_config(tmp_path, server.address), "expert", other, tmp_path / "out", quiet=True)
+    finally:
+        server.shutdown()
+        server.backend.close()
+    msg = str(e.value)
+    assert "\n" not in msg and "serves another scenario" in msg
+    assert "task 'take_kettle' (expected 'open_microwave')" in msg and "scenario_fingerprint" in msg
+    assert server.epoch == 0 and server.stats["targets"] == 0  # no reset, no target: nothing was commanded
+    assert not (tmp_path / "out" / "episodes.jsonl").exists()
