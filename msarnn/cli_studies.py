@@ -22,7 +22,8 @@ def add_eval(sub) -> None:
     p.add_argument("--out", default=None, help="run folder (default runs/eval/<task>-<condition>-<policy>)")
     p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
     p.add_argument("--workers", type=count(1, 256), default=1, help="worker processes (default 1)")
-    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue a killed run in --out (refused when its records' fingerprints differ from this run's)")
     p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
     p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
     p.add_argument("--robot", default=None, metavar="CONFIG",
@@ -118,7 +119,8 @@ def add_sweep(sub) -> None:
     p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
-    p.add_argument("--resume", action="store_true", help="run only the episodes not yet recorded in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="run only the episodes not yet recorded in --out (refused when its records' fingerprints differ)")
     p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
     p.add_argument("--episodes", type=count(1, 100_000), default=None, help="override every scenario's episode count")
     p.add_argument("--videos", type=count(0), default=0, help="write MP4s for the first N episodes")

@@ -91,3 +91,26 @@ def test_a_truncated_demonstration_is_named_and_nothing_is_written(tmp_path):
     with pytest.raises(DatasetError, match=r"episode_000000\.npz: unreadable or truncated"):
         dagger("take_kettle", "expert", demos, 1, tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_round_whose_learner_was_replaced_under_the_same_path_is_refused(tmp_path):
+    """dagger.json compared the learner's path only: a checkpoint re-trained in place resumed silently."""
+    import shutil
+
+    from studies.dagger import DAGGER_SETTINGS
+
+    ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+    learner = tmp_path / "learner"
+    shutil.copytree(ROOT / "checkpoints" / "take_kettle" / "msa", learner)
+    demos, out = tmp_path / "demos", tmp_path / "out"
+    demos.mkdir()
+    out.mkdir()
+    settings = {"task": "take_kettle", "policy": str(learner), "demos": str(demos.resolve()), "seed": 1,
+                "takeover": [10, 60], "start_distance": 0.5, "horizon": 150,
+                "fingerprints": {"policy": "sha256:00000000000000aa", "expert": "expert@0+unknown"}}
+    (out / DAGGER_SETTINGS).write_text(json.dumps(settings))
+    with pytest.raises(InputError) as e:
+        dagger("take_kettle", str(learner), demos, 1, out, quiet=True)
+    msg = str(e.value)
+    assert "\n" not in msg and "another learner or expert" in msg and "policy: sha256:00000000000000aa then" in msg
+    assert sorted(p.name for p in out.iterdir()) == [DAGGER_SETTINGS]  # nothing linked, nothing run
