@@ -73,6 +73,10 @@ def check_resume(out: Path, records: list[dict], study: dict, policies: dict[tup
     unchecked = 0
     for n, rec in enumerate(records):
         where = f"{log}:{n + 1} ({rec['task']}/{rec['condition']}/{rec['policy']} episode {rec['episode']})"
+        name = rec["policy"]
+        if name not in allowed:  # needs no fingerprint: the policy names of an older folder are checked too
+            raise InputError(f"{out}: cannot resume: {where} is of policy {name!r}, which this run does not have "
+                             f"(it runs {', '.join(sorted({repr(p) for _, p in policies}))}); use another --out, or --overwrite")
         fps = rec.get("fingerprints")
         if not isinstance(fps, dict):
             unchecked += 1
@@ -81,10 +85,6 @@ def check_resume(out: Path, records: list[dict], study: dict, policies: dict[tup
             then = f"{folder_study['path']}, " if folder_study and folder_study.get("fingerprint") == fps.get("study") else ""
             raise InputError(f"{out}: cannot resume: {where} was recorded by another study ({then}{fps.get('study')}); "
                              f"this run is {study['path']} ({study['fingerprint']}); use another --out, or --overwrite")
-        name = rec["policy"]
-        if name not in allowed:
-            raise InputError(f"{out}: cannot resume: {where} is of policy {name!r}, which this run does not have "
-                             f"(it runs {', '.join(sorted({repr(p) for _, p in policies}))}); use another --out, or --overwrite")
         now = policies.get((rec["task"], name))
         if now is not None and fps.get("policy") != now:
             raise InputError(f"{out}: cannot resume: {where}: policy {name!r} was {fps.get('policy')} then, {now} now "

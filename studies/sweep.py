@@ -75,7 +75,7 @@ def _fingerprints(sweep, jobs: list[Job], base: Path) -> tuple[dict, dict, dict]
     """(study {path, fingerprint}, (task, policy name) -> policy fingerprint, job key -> record fingerprints)."""
     from studies.provenance import episode_fingerprint, policy_fingerprint, study_fingerprint
 
-    study = {"path": str(sweep.path), "fingerprint": study_fingerprint(sweep)}
+    study = {"path": str(sweep.path), "name": sweep.name, "fingerprint": study_fingerprint(sweep)}
     by_ref: dict[str, str] = {}
     policies, per_job = {}, {}
     for j in jobs:
@@ -94,13 +94,17 @@ def _check_folder(out: Path, fps: tuple, allowed: set[str]) -> None:
 
     log_path = out / EPISODES_FILE
     repair_cut_line(log_path, note=lambda line: print(line, file=sys.stderr, flush=True))
-    folder_study = None
+    folder_study, meta = None, {}
     if (out / "sweep.json").is_file():
         try:
-            folder_study = json.loads((out / "sweep.json").read_text()).get("study")
+            meta = json.loads((out / "sweep.json").read_text())
+            folder_study = meta.get("study")
         except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
-            folder_study = None
+            folder_study, meta = None, {}
     study, policies, per_job = fps
+    if folder_study is None and meta.get("name") not in (None, study["name"]):  # a folder from before fingerprints
+        raise InputError(f"{out}: cannot resume: it holds sweep {meta.get('name')!r} ({meta.get('sweep')}), this run is "
+                         f"{study['name']!r} ({study['path']}); use another --out, or --overwrite")
     if isinstance(folder_study, dict) and folder_study.get("fingerprint") not in (None, study["fingerprint"]):
         raise InputError(f"{out}: cannot resume: it holds study {folder_study.get('path')} ({folder_study.get('fingerprint')}), "
                          f"this run is {study['path']} ({study['fingerprint']}); use another --out, or --overwrite")

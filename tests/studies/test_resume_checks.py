@@ -66,3 +66,22 @@ def test_an_unchanged_resume_runs_nothing_and_a_changed_sweep_file_is_refused(ti
     with pytest.raises(InputError, match=r"cannot resume: it holds study .*tiny\.toml .*this run is .*tiny\.toml"):
         run_sweep(edited, again, workers=1, quiet=True, resume=True)
     assert (again / "episodes.jsonl").read_bytes() == before
+
+
+def test_a_folder_from_before_fingerprints_is_still_refused_for_another_sweep_or_policy(tiny_sweep, tmp_path):
+    """Older folders (no fingerprints, sweep.json without `study`): the sweep's name and the records'
+    policy names are still compared; the fingerprints are counted as unchecked."""
+    from dataio.errors import InputError
+
+    sw, done = tiny_sweep
+    old = tmp_path / "old"
+    shutil.copytree(done, old)
+    recs = [{k: v for k, v in r.items() if k != "fingerprints"} for r in load_episodes(old)]
+    (old / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    (old / "sweep.json").write_text(json.dumps({"sweep": "/x/ablations.toml", "name": "ablations"}))
+    with pytest.raises(InputError, match="it holds sweep 'ablations' .*this run is 'tiny'"):
+        run_sweep(sw, old, workers=1, quiet=True, resume=True)
+    (old / "sweep.json").write_text(json.dumps({"sweep": str(sw), "name": "tiny"}))
+    (old / "episodes.jsonl").write_text("".join(json.dumps(dict(r, policy="msa")) + "\n" for r in recs))
+    with pytest.raises(InputError, match="is of policy 'msa', which this run does not have"):
+        run_sweep(sw, old, workers=1, quiet=True, resume=True)
