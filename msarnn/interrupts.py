@@ -2,7 +2,7 @@
 
     stop = StopAtCheckpoint(log)              # in a training loop: Ctrl-C finishes the step, then
     ...  if stop.requested: save a checkpoint; stop.stop_if_requested(f"saved {path}")
-    stop.close()                              # the previous SIGINT handler back
+    stop.close()                              # the previous SIGINT handler back (@restores_sigint: on errors too)
     print(interrupt_message(argv, args))      # msarnn.cli, on KeyboardInterrupt
 
 `sweep`, `eval` and `demo` continue a folder only with `--resume` (and never with `--overwrite`), so
@@ -12,6 +12,7 @@ which checkpoint it saved, or that none was saved yet (the same command then sta
 """
 from __future__ import annotations
 
+import functools
 import shlex
 import signal
 import threading
@@ -58,6 +59,21 @@ class StopAtCheckpoint:
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None
+
+
+def restores_sigint(fn: Callable) -> Callable:
+    """Decorate a function that makes a StopAtCheckpoint: whatever ends it (an error included), the
+    SIGINT handler it found is put back, so no process-wide state outlives the training loop."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.getsignal(signal.SIGINT) if main else None
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+    return wrapper
 
 
 def resume_command(command: str, argv: list[str]) -> str | None:

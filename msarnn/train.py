@@ -41,7 +41,7 @@ from msarnn.config import (RECIPES, ConfigError, TrainConfig, apply_overrides, c
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
-from msarnn.interrupts import StopAtCheckpoint
+from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
 from dataio.progress import log_above, progress
@@ -247,6 +247,7 @@ def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
             + f"α {m['alpha']:.2g} lr {m['lr']:.2g}")
 
 
+@restores_sigint  # the loop's Ctrl-C handler (StopAtCheckpoint) never outlives it
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
           on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False) -> TrainResult:
     """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".

@@ -35,7 +35,7 @@ from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_d
 from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
 from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
-from msarnn.interrupts import StopAtCheckpoint
+from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CsvLog
 from msarnn.train import lr_at  # one schedule for both trainers (it reads only cfg.optim)
 
@@ -119,6 +119,7 @@ def _config_diff(a: BaselineTrainConfig, b: BaselineTrainConfig) -> list[str]:
             for k in da[s] if da[s][k] != db[s].get(k) and f"{s}.{k}" not in RESUMABLE_CHANGES]
 
 
+@restores_sigint  # the loop's Ctrl-C handler (StopAtCheckpoint) never outlives it
 def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
           log: Callable[[str], None] = print) -> Path:
     """Train per `cfg`; returns the final checkpoint folder. resume: "auto" | "require" | "never"."""

@@ -49,6 +49,16 @@ def test_ctrl_c_finishes_the_step_saves_a_checkpoint_and_says_how_to_resume(data
     assert res.resumed_from == 3
 
 
+def test_an_error_in_the_loop_gives_the_ctrl_c_handler_back(dataset_dir, tmp_path):
+    def fail(step, metrics):
+        raise RuntimeError("boom")
+
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(RuntimeError):
+        train(tiny_train_config(steps=4), dataset_dir, tmp_path / "run", on_step=fail, log=quiet)
+    assert signal.getsignal(signal.SIGINT) is before
+
+
 def test_the_interrupt_message_states_the_exact_resume_command(tmp_path):
     sweep = interrupt_message("sweep", ["sweep", "s.toml", "--out", "runs/x", "--overwrite"])
     assert sweep.endswith("resume with: msarnn sweep s.toml --out runs/x --resume")
