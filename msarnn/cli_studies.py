@@ -22,7 +22,8 @@ def add_eval(sub) -> None:
     p.add_argument("--out", default=None, help="run folder (default runs/eval/<task>-<condition>-<policy>)")
     p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
     p.add_argument("--workers", type=count(1, 256), default=1, help="worker processes (default 1)")
-    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue a killed run in --out (refused when its records' fingerprints differ from this run's)")
     p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
     p.add_argument("--traces", action="store_true", help="also write per-step traces to OUT/traces/*.npz (for `msarnn pca`)")
     p.add_argument("--robot", default=None, metavar="CONFIG",
@@ -97,13 +98,14 @@ def add_make_keys(sub) -> None:
     p = _sub(sub, "make-keys", "write a CURVE server and client key pair for the robot link (and authorize the client)",
              "msarnn make-keys keys/")
     p.add_argument("folder")
+    p.add_argument("--overwrite", action="store_true", help="replace existing keys (their clients are locked out)")
     p.set_defaults(func=_cmd_make_keys)
 
 
 def _cmd_make_keys(args) -> int:
     from robot_hal.zmq_keys import make_keys
 
-    folder = make_keys(args.folder)
+    folder = make_keys(args.folder, overwrite=args.overwrite)
     print(f"wrote {folder}/server.key(_secret), {folder}/client.key(_secret), {folder}/authorized/client.key\n"
           f"server: msarnn serve-twin --keys {folder} ...;  robot config: [transport] server_key = "
           f'"{folder}/server.key", client_key = "{folder}/client.key_secret"')
@@ -117,7 +119,8 @@ def add_sweep(sub) -> None:
     p.add_argument("sweep", help="sweep TOML (docs/scenarios.md)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=count(1, 256), default=None, help="worker processes (default: CPU count)")
-    p.add_argument("--resume", action="store_true", help="run only the episodes not yet recorded in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="run only the episodes not yet recorded in --out (refused when its records' fingerprints differ)")
     p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
     p.add_argument("--episodes", type=count(1, 100_000), default=None, help="override every scenario's episode count")
     p.add_argument("--videos", type=count(0), default=0, help="write MP4s for the first N episodes")
@@ -183,8 +186,9 @@ def _cmd_pca(args) -> int:
     check_new_file(Path(args.out), "--out", args.overwrite)
     traces = load_traces(args.runs, task=args.task, condition=args.condition, episodes=args.episodes)
     if not traces:
-        raise FileNotFoundError(f"no MSARNN episode traces of task {args.task!r} in {', '.join(args.runs)} "
-                                f"(run the sweep with --traces)")
+        from studies.analysis import why_no_traces
+
+        raise InputError(why_no_traces(args.runs, args.task, args.condition, args.episodes))
     results = {name: motor_state_pca(eps, window=args.window) for name, eps in traces.items()}
     plot_pca(results, args.out, title=f"{args.task}: motor-LSTM hidden states (PCA)")
     print("\n".join(summary_lines(results)))
@@ -279,7 +283,8 @@ def _cmd_demo(args) -> int:
         print("msarnn demo: no shipped MSARNN checkpoint found under checkpoints/; the scripted expert runs alone")
     rows = None
     for i, sw in enumerate(sweeps):  # one folder, one report: later sweeps resume into it
-        rows = run_sweep(sw, out, workers=args.workers, resume=args.resume or i > 0, videos=1, title="msarnn demo")
+        rows = run_sweep(sw, out, workers=args.workers, resume=args.resume or i > 0, videos=1, title="msarnn demo",
+                         others=tuple(p.name for s in sweeps for p in s.policies))
     _print_rows(rows, out)
     videos = sorted((out / "videos").glob("*.mp4"))
     print(f"report: {out / 'report.md'}\nchart:  {out / 'report.png'}")
@@ -300,6 +305,7 @@ def _cmd_eval_robot(args) -> int:
     scn = load_scenario(args.scenario)
     name = policy_name(args.policy)
     out = Path(args.out or f"runs/eval-robot/{scn.task}-{scn.name}-{name}")
+    _prepare_out(out, args, "eval")
     rows = run_remote_eval(args.robot, args.policy, args.scenario, out, episodes=args.episodes, resume=args.resume)
     _print_rows(rows, out)
     print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")

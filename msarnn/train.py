@@ -50,6 +50,7 @@ from msarnn.config import (RECIPES, SECTIONS, ConfigError, TrainConfig, apply_ov
                            resolve_config, save_config_toml, train_config_from_dict, validate)
 from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
 from msarnn.loss import alpha_at, msarnn_loss
+from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
 from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
@@ -272,6 +273,7 @@ def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
             + f"α {m['alpha']:.2g} lr {m['lr']:.2g}")
 
 
+@restores_sigint  # the loop's Ctrl-C handler (StopAtCheckpoint) never outlives it
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
           on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False,
           stage1: str | Path | None = None) -> TrainResult:
@@ -289,9 +291,13 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     if stage1 is not None:
         _seed_from_stage1(cfg, stage1, data_dir, run_dir, log)
     restored = _restore(cfg, run_dir, resume)
+    if restored is None and (run_dir / "losses.csv").exists():  # said, not silent (issue 22)
+        log(f"{run_dir} holds no checkpoint (a run stopped before its first one): starting again from step 0")
     device = _device(cfg)
     t0 = time.perf_counter()
     data, train_idx, val_idx, normalizer = _load_data(cfg, data_dir, restored, run_dir, log)
+    data_fp = ckpt_io.check_resume_data(restored, data_dir, run_dir, [data.names[i] for i in train_idx],
+                                        [data.names[i] for i in val_idx])  # the same data, or refused
     # the data and config are valid: only now does the run folder get written
     run_dir.mkdir(parents=True, exist_ok=True)
     save_config_toml(cfg, run_dir / "config.toml")
@@ -307,7 +313,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         + (f"; stage 2: {cfg.stage2.steps} updates of {cfg.stage2.batch_size} whole episodes" if cfg.stage2.steps else ""))
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
-                 "val_episodes": [data.names[i] for i in val_idx]}
+                 "val_episodes": [data.names[i] for i in val_idx], "fingerprint": data_fp}
 
     losses = LossLog(run_dir, start)
     bar = progress(total, "train", initial=min(start, total), unit="step", disable=quiet)
@@ -336,6 +342,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
 
     # ---- stage 1: the whole model
     pace = _Pace()
+    stop = StopAtCheckpoint(log)  # Ctrl-C: finish the step, checkpoint, stop (msarnn.interrupts)
     model.train()
     for step in range(start, s1):
         train_metrics = train_step(model, optimizer, sampler.batch(step).to(device), step, cfg)
@@ -349,11 +356,12 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                                    train_metrics["alpha"], cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
                                    cfg.optim.chunk_weight)
             log_val(done, val_metrics, train_metrics["alpha"], train_metrics["lr"], pace)
-        if done % cfg.run.checkpoint_every == 0 or last:
+        if done % cfg.run.checkpoint_every == 0 or last or stop.requested:
             save(done, optimizer, 1)
             last_saved = done
         if last:
             stages.record(1, steps=s1, wall_s=pace.total(), updates_this_session=pace.count, val=val_metrics)
+        stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
         if on_step is not None:
             on_step(done, train_metrics)
 
@@ -381,14 +389,17 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             if val_idx and ((k + 1) % cfg.stage2.val_every == 0 or last):
                 val_metrics = evaluate_cached(model, cache, val_idx, normalizer, data, cfg)
                 log_val(done, val_metrics, cfg.stage2.alpha, train_metrics["lr"], pace)
-            if (k + 1) % cfg.stage2.checkpoint_every == 0 or last:
+            if (k + 1) % cfg.stage2.checkpoint_every == 0 or last or stop.requested:
                 save(done, optimizer2, 2)
                 last_saved = done
             if last:
                 stages.record(2, steps=cfg.stage2.steps, wall_s=pace.total(), updates_this_session=pace.count,
                               val=val_metrics, cache_s=round(time.perf_counter() - t_cache - pace.total(), 1))
+            stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
             if on_step is not None:
                 on_step(done, train_metrics)
+
+    stop.close()
 
     bar.close()
     if last_saved < total:  # resumed a finished run, or steps lowered below the checkpoint
@@ -482,8 +493,11 @@ def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path
                                       f"names (motor {worst}: mean {refit.mean[worst]:.5g} here, "
                                       f"{ck.normalizer.mean[worst]:.5g} in the checkpoint's normalizer)")
     model = ck.build_model("cpu")
+    from dataio.fingerprint import dataset_fingerprint
+
     ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, ck.normalizer, step=ck.step, train_config=cfg,
-                            metrics=ck.meta.get("metrics"), data=ck.meta.get("data"))
+                            metrics=ck.meta.get("metrics"),
+                            data={**(ck.meta.get("data") or {}), "fingerprint": dataset_fingerprint(data_dir)})
     _Stages(run_dir).note("stage1", {"updates": ck.step, "from_checkpoint": str(ck.path),
                                      "val": (ck.meta.get("metrics") or {}).get("val", {})})
     log(f"stage 1: taken from {ck.path} (step {ck.step}); this run starts at stage 2")
