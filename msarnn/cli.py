@@ -90,9 +90,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from robot_hal.zmq_keys import SecurityError
     from dataio.dataset import DatasetError
     from studies.ray_backend import RayUnavailable
+    from studies.rerun_log import RerunUnavailable
     from studies.scenario import ScenarioError
 
-    return (RayUnavailable, InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
+    return (RayUnavailable, RerunUnavailable, InputError, ScenarioError, ConfigError, CheckpointError, DatasetError, UrdfError, RobotConfigError, OSError,
             SecurityError, HardwareFault, HardwareNotConfigured, TransportError, ControlRateMismatch)
 
 

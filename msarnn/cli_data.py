@@ -99,6 +99,9 @@ def add_view(sub) -> None:
     p.add_argument("episode")
     p.add_argument("--out", default=None, help=".png (strip) or .mp4; default: beside the episode, .png")
     p.add_argument("--every", type=count(1), default=15, help="strip: one frame every N steps")
+    p.add_argument("--rerun", default=None, metavar="OUT.rrd",
+                   help="write a Rerun recording (alone, or beside --out): both eyes, keypoints, motor and "
+                        "target curves, stages (the rerun extra; entity paths: docs/scenarios.md)")
     p.add_argument("--overwrite", action="store_true", help="replace --out when it exists")
     p.set_defaults(func=_cmd_view)
 
@@ -107,6 +110,10 @@ def _cmd_view(args) -> int:
     from dataio.dataset import load_episode
     from studies.video import episode_frames, write_mp4, write_strip
 
+    if args.rerun is not None:  # --rerun alone writes only the recording; with --out, both
+        _view_rerun(args)
+        if args.out is None:
+            return 0
     out = Path(args.out or Path(args.episode).with_suffix(".png"))
     if out.suffix not in (".png", ".mp4"):
         raise InputError(f"--out {out}: suffix {out.suffix or '(none)'!r} is not allowed; allowed: .png (strip) or .mp4 (video)")
@@ -120,6 +127,21 @@ def _cmd_view(args) -> int:
     print(f"{args.episode}: task {ep.meta['task']}, seed {ep.meta['seed']}, {ep.length} steps, final stages {flags}")
     print(f"wrote {out}")
     return 0
+
+
+def _view_rerun(args) -> None:
+    from dataio.dataset import load_episode
+    from studies.rerun_log import require_rerun, write_dataset_episode
+
+    out = Path(args.rerun)
+    if out.suffix != ".rrd":
+        raise InputError(f"--rerun {out}: suffix {out.suffix or '(none)'!r} is not allowed; allowed: .rrd")
+    check_new_file(out, "--rerun", args.overwrite)
+    require_rerun()
+    ep = load_episode(args.episode)
+    write_dataset_episode(ep, out)
+    print(f"{args.episode}: task {ep.meta['task']}, seed {ep.meta['seed']}, {ep.length} steps")
+    print(f"wrote {out} (open it with: rerun {out})")
 
 
 def add_check_data(sub) -> None:

@@ -21,6 +21,8 @@ def add_eval(sub) -> None:
     p.add_argument("--episodes", type=count(1, 100_000), default=None, help="override the scenario's episode count")
     p.add_argument("--out", default=None, help="run folder (default runs/eval/<task>-<condition>-<policy>)")
     p.add_argument("--video", action="store_true", help="write an MP4 per episode with attention points and stage flags")
+    p.add_argument("--rerun", action="store_true",
+                   help="write a Rerun recording per episode to OUT/rerun/*.rrd (the rerun extra; docs/scenarios.md)")
     p.add_argument("--workers", type=count(1, 256), default=1, help="worker processes (default 1)")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
     p.add_argument("--overwrite", action="store_true", help="replace the results of an earlier run in --out (other files kept)")
@@ -47,7 +49,8 @@ def _cmd_eval(args) -> int:
                   policies=(PolicyRef(name=name, path=args.policy),))
     _prepare_out(out, args, "eval")
     rows = run_sweep(sweep, out, workers=args.workers, resume=args.resume,
-                     videos=scn.episodes if args.video else 0, traces=args.traces)
+                     videos=scn.episodes if args.video else 0, traces=args.traces,
+                     reruns=scn.episodes if args.rerun else 0)
     _print_rows(rows, out)
     print(f"episodes: {out / 'episodes.jsonl'}  summary: {out / 'summary.json'}")
     return 0
@@ -293,7 +296,7 @@ def _cmd_eval_robot(args) -> int:
     from studies.remote_eval import run_remote_eval
     from studies.scenario import load_scenario
 
-    for flag in ("video", "traces"):
+    for flag in ("video", "traces", "rerun"):
         if getattr(args, flag):
             print(f"msarnn eval: error: --{flag} is not available with --robot", file=sys.stderr)
             return 2

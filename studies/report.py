@@ -34,7 +34,7 @@ EPISODES_FILE = "episodes.jsonl"
 REQUIRED_FIELDS = ("task", "condition", "policy", "episode", "stages")
 OPTIONAL_NUMBERS = ("movement_distance_m", "duration_s", "latency_ms_mean", "start_distance", "lateral_offset",
                     "arm_distance_rad", "tcp_distance_m")
-OPTIONAL_STRINGS = ("label", "start_kind", "policy_ref", "video", "trace")
+OPTIONAL_STRINGS = ("label", "start_kind", "policy_ref", "video", "trace", "rerun")
 
 
 class ReportError(InputError):

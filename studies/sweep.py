@@ -48,14 +48,21 @@ def sweep_jobs(sweep) -> list[Job]:
 
 
 def _run_job(spec_dict: dict, policy_ref: str, policy_name: str, base: str, video: str | None,
-             trace: str | None = None) -> dict:
+             trace: str | None = None, rerun: str | None = None) -> dict:
     import torch
 
     torch.set_num_threads(1)  # one core per worker: the pool is the parallelism
     from studies.rollout import run_scenario_episode
 
-    return run_scenario_episode(EpisodeSpec.from_dict(spec_dict), policy_ref, policy_name,
-                                video_path=video, base=Path(base), trace_path=trace)
+    spec = EpisodeSpec.from_dict(spec_dict)
+    recorder = None
+    if rerun is not None:  # a Rerun recording of the episode (studies.rerun_log)
+        from studies.rerun_log import RerunRecorder
+
+        recorder = RerunRecorder(rerun, spec.task, title=f"{spec.label} {policy_name} #{spec.episode}")
+    rec = run_scenario_episode(spec, policy_ref, policy_name, video_path=video, base=Path(base), trace_path=trace,
+                               recorder=recorder)
+    return rec | {"rerun": rerun} if rerun is not None else rec
 
 
 def check_policies(sweep) -> None:
@@ -88,13 +95,14 @@ def select_policies(sweep, names: list[str] | None):
 def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: bool = False,
               episodes: int | None = None, videos: int = 0, quiet: bool = False, title: str | None = None,
               policies: list[str] | None = None, traces: bool = False, backend: str = "pool",
-              address: str | None = None):
+              address: str | None = None, reruns: int = 0):
     """Run (or resume) a sweep (a file path or a loaded `studies.scenario.Sweep`) into `out`;
     `videos` = how many episodes (the first jobs) also write an MP4 under OUT/videos; `policies`
     restricts the run to the named policies (the report covers every record in `out`); `traces`
     writes each episode's per-step arrays (points, motor-LSTM state) to OUT/traces/<episode>.npz.
     `backend` "pool" or "ray"; `address` (Ray only): None starts a local Ray instance, "auto" or
-    "ray://HOST:10001" joins a cluster; `workers` then defaults to the CPUs Ray reports."""
+    "ray://HOST:10001" joins a cluster; `workers` then defaults to the CPUs Ray reports. `reruns`: how
+    many episodes (the first jobs) also write a Rerun recording, OUT/rerun/<episode>.rrd (studies.rerun_log)."""
     if backend not in BACKENDS:
         raise ValueError(f"--backend {backend!r}: allowed {list(BACKENDS)}")
     if address is not None and backend != "ray":
@@ -108,6 +116,10 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
                             policies=sweep.policies, episodes=episodes)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InputError(f"workers {workers!r} is not allowed; allowed: an integer >= 1 (or None: the CPU count)")
+    if reruns:
+        from studies.rerun_log import require_rerun
+
+        require_rerun()  # before any episode runs
     check_policies(sweep)  # every checkpoint of every policy, against its scenarios' tasks, before any episode
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -136,7 +148,8 @@ def run_sweep(sweep_path, out: str | Path, workers: int | None = None, resume: b
         name = f"{job.spec.task}_{job.spec.scenario}_{job.policy_name}_{job.spec.episode:03d}".replace("/", "-")
         video = str(video_dir / f"{name}.mp4") if position[job.key] < videos else None
         trace = str(out / "traces" / f"{name}.npz") if traces else None
-        return _run_job, (job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace), job
+        rerun = str(out / "rerun" / f"{name}.rrd") if position[job.key] < reruns else None
+        return _run_job, (job.spec.to_dict(), job.policy_ref, job.policy_name, base, video, trace, rerun), job
 
     with open(log_path, "a") as log, pool:
         def done_(job: Job, rec: dict) -> None:

@@ -7,7 +7,8 @@
     write_strip([frame, ...], "strip.png", every=15)
 
 Attention points are in normalized (row, col) ∈ [0, 1] image coordinates, as the policy reports them.
-Colours follow the paper's figures: red dots P_t, blue circles P̂_{t+1}, green channel numbers.
+Colours follow the paper's figures: red dots P_t, blue circles P̂_{t+1}, green channel numbers; every
+frame carries a legend strip that says so (`LEGEND_H` pixels under the eyes).
 """
 from __future__ import annotations
 
@@ -39,7 +40,8 @@ def _draw_points(img: np.ndarray, pts, color, filled: bool, label: bool) -> None
 
 def compose_frame(left: np.ndarray, right: np.ndarray, flags: dict[str, bool] | None = None, step: int | None = None,
                   points: dict | None = None, predicted: dict | None = None, title: str = "") -> np.ndarray:
-    """(H, W, 3) uint8 RGB eyes → one RGB frame (SCALE·H + 22, 2·SCALE·W + 4, 3) with annotations."""
+    """(H, W, 3) uint8 RGB eyes → one RGB frame (SCALE·H + 22 + LEGEND_H, 2·SCALE·W + 4, 3) with annotations:
+    a banner (step, title, stage flags) above the eyes and the legend of the marks below them."""
     eyes = []
     for side, img in (("left", left), ("right", right)):
         big = cv2.resize(np.ascontiguousarray(img), None, fx=SCALE, fy=SCALE, interpolation=cv2.INTER_NEAREST)
@@ -59,7 +61,30 @@ def compose_frame(left: np.ndarray, right: np.ndarray, flags: dict[str, bool] | 
         label = f"{name}:{'yes' if ok else 'no'}"
         cv2.putText(banner, label, (x, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, color, 1, cv2.LINE_AA)
         x += 8 * len(label) + 12
-    return np.concatenate([banner, body], axis=0)
+    return np.concatenate([banner, body, _legend(body.shape[1])], axis=0)
+
+
+LEGEND_H = 18  # the legend strip under the eyes (every frame has it, so an mp4's frames keep one size)
+
+
+def _legend(width: int) -> np.ndarray:
+    """The marks explained, drawn with the marks themselves: P_t, predicted P_t+1, channel number, stage flags."""
+    strip = np.full((LEGEND_H, width, 3), 30, np.uint8)
+    y, font, grey = LEGEND_H // 2, cv2.FONT_HERSHEY_SIMPLEX, (200, 200, 200)
+
+    def text(x: int, label: str, color=grey) -> int:
+        cv2.putText(strip, label, (x, y + 4), font, 0.38, color, 1, cv2.LINE_AA)
+        return x + int(cv2.getTextSize(label, font, 0.38, 1)[0][0]) + 14
+
+    cv2.circle(strip, (8, y), 3, (255, 30, 30), -1, lineType=cv2.LINE_AA)
+    x = text(16, "attention point P_t")
+    cv2.circle(strip, (x + 6, y), 7, (40, 90, 255), 1, lineType=cv2.LINE_AA)
+    x = text(x + 16, "predicted P_t+1")
+    x = text(x, "0-9", (0, 200, 0))
+    x = text(x - 10, "channel")
+    x = text(x, "stage:yes", (60, 220, 60))
+    text(x - 10, "/ no", (150, 150, 150))
+    return strip
 
 
 def _atomic_target(path: Path) -> str:
