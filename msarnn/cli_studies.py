@@ -149,7 +149,8 @@ def _cmd_sweep(args) -> int:
 
 
 def add_report(sub) -> None:
-    p = _sub(sub, "report", "write report.md (k/n, rate, 99% Wilson CI per stage), report.png and summary.json",
+    p = _sub(sub, "report", "write report.md (k/n, rate, 99% Wilson CI per stage) embedding report.png (stage bars, "
+                            "intervals and the paper's figure per cell) and summary.json",
              "msarnn report runs/table3")
     p.add_argument("run", help="a run folder holding episodes.jsonl")
     p.set_defaults(func=_cmd_report)

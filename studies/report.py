@@ -2,7 +2,7 @@
 
     records = load_episodes("runs/table3")          # list[dict], one per episode
     rows = summarize(records)                       # list[Row]: task × condition × policy
-    write_report("runs/table3")                     # report.md + report.png + summary.json (atomic)
+    write_report("runs/table3")                     # report.md (embeds report.png: studies.report_figure) + summary.json
     wilson_interval(36, 50)                         # (0.538..., 0.850...): the paper's 99% intervals
 
 `episodes.jsonl` holds one JSON object per line, one per finished episode (the record schema is in
@@ -19,7 +19,6 @@ latency are mean ± sample std: distance over episodes, latency over every forwa
 """
 from __future__ import annotations
 
-import io
 import json
 import math
 import warnings
@@ -294,7 +293,9 @@ def _cell(s: StageStat) -> str:
     return f"{100 * s.rate:.1f}% ({s.k}/{s.n}, {100 * s.lo:.1f}–{100 * s.hi:.1f})"
 
 
-def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: float = 0.99) -> str:
+def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: float = 0.99,
+                figure: str | None = None) -> str:
+    """The report as markdown; `figure`: a picture of the table (studies.report_figure) to embed under it."""
     ci = f"{100 * confidence:g}% CI"
     out = [f"# {title}", "",
            f"Success: k/n episodes whose final stage flag is true, with the Wilson {ci}. Movement: path length "
@@ -311,6 +312,10 @@ def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: f
         vals = [_cell(cells[(task, cond, p)].final) if (task, cond, p) in cells else "–" for p in policies]
         out.append(f"| {task} | {label} | " + " | ".join(vals) + " |")
     out.append("| **Overall** | | " + " | ".join(_cell(overall(rows, p, confidence)) for p in policies) + " |")
+    if figure is not None:
+        out += ["", f"![Every cell per stage: success, the Wilson {ci}, k/n and the paper's rate]({figure})", "",
+                "Bars: success per stage (a tick at 0 marks 0%); whiskers: the Wilson interval; white diamonds: "
+                "the paper's rate for that cell and stage (Tables II and III), where it gives one."]
     out += ["", "## Per stage, movement and latency", "",
             "| Task | Condition | Policy | Stages (k/n) | Success (k/n, " + ci + ") | Movement (cm) | Latency (ms) | Refused | Clipped | Start kinds (k/n) |",
             "|---|---|---|---|---|---|---|---|---|---|"]
@@ -323,51 +328,18 @@ def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: f
     return "\n".join(out) + "\n"
 
 
-def plot_png(rows: list[Row], title: str = "Final-stage success (Wilson 99% CI)") -> bytes:
-    """A grouped bar chart (task/condition × policy) of final-stage success with Wilson error bars."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    policies = list(dict.fromkeys(r.policy for r in rows))
-    pairs = list(dict.fromkeys((r.task, r.condition) for r in rows))
-    cells = {(r.task, r.condition, r.policy): r for r in rows}
-    width = 0.8 / max(1, len(policies))
-    fig = Figure(figsize=(max(6.0, 0.6 * len(pairs) * max(1, len(policies)) + 2), 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    for j, pol in enumerate(policies):
-        xs, ys, lo, hi = [], [], [], []
-        for i, pair in enumerate(pairs):
-            r = cells.get((*pair, pol))
-            if r is None:
-                continue
-            xs.append(i + (j - (len(policies) - 1) / 2) * width)
-            ys.append(100 * r.final.rate)
-            lo.append(100 * (r.final.rate - r.final.lo))
-            hi.append(100 * (r.final.hi - r.final.rate))
-        ax.bar(xs, ys, width=width * 0.95, yerr=[lo, hi], capsize=3, label=pol)
-    labels = [f"{t}\n{next(r.label for r in rows if (r.task, r.condition) == (t, c))}" for t, c in pairs]
-    ax.set_xticks(range(len(pairs)))
-    ax.set_xticklabels(labels, rotation=45, ha="right", fontsize=7)
-    ax.set_ylim(0, 105)
-    ax.set_ylabel("success (%)")
-    ax.set_title(title)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    return buf.getvalue()
-
-
 def write_report(run_dir: str | Path, title: str | None = None, confidence: float = 0.99) -> list[Row]:
-    """Summarize `run_dir/episodes.jsonl` into report.md, report.png and summary.json beside it."""
+    """Summarize `run_dir/episodes.jsonl` into report.md, report.png (the table as one picture, embedded
+    in report.md) and summary.json beside it."""
     run_dir = Path(run_dir)
     rows = summarize(load_episodes(run_dir), confidence)
     if not rows:
         raise ReportError(f"{run_dir / EPISODES_FILE}: no episodes to report")
     title = title or f"Evaluation report: {run_dir.name}"
-    atomic_write_bytes(run_dir / "report.md", to_markdown(rows, title, confidence).encode("utf-8"))
-    atomic_write_bytes(run_dir / "report.png", plot_png(rows))
+    from studies.report_figure import table_png
+
+    atomic_write_bytes(run_dir / "report.png", table_png(rows, title, confidence))
+    atomic_write_bytes(run_dir / "report.md", to_markdown(rows, title, confidence, figure="report.png").encode("utf-8"))
     summary = {"confidence": confidence, "rows": [asdict(r) for r in rows],
                "overall": {p: asdict(overall(rows, p, confidence)) for p in dict.fromkeys(r.policy for r in rows)}}
     atomic_write_bytes(run_dir / "summary.json", (json.dumps(summary, indent=1) + "\n").encode("utf-8"))
