@@ -14,11 +14,15 @@ Workers import this project by module name (`studies.sweep._run_job`), so every 
 installed (`pip install -e '.[ray]'`) at a path where the sweep's checkpoints resolve; videos and
 traces are written by the worker that ran the episode, so OUT should be on a shared filesystem when
 they are asked for. A Ray instance this executor started is shut down on exit; one that was already
-running (ray.init in the caller, or a cluster) is left alone.
+running (ray.init in the caller, or a cluster) is left alone. Each task reports the node it ran on;
+at the end one line on stderr says how many tasks ran on how many nodes (`tasks_per_node`).
 """
 from __future__ import annotations
 
 import logging
+import sys
+import threading
+from collections import Counter
 from concurrent.futures import Future
 from typing import Any, Callable
 
@@ -43,15 +47,32 @@ class RayExecutor:
                 kwargs["num_cpus"] = int(num_cpus)  # a local instance of that size; a cluster has its own
             ray.init(**kwargs)
         self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        self._remote: dict[Callable, Any] = {}
+        self._remote = ray.remote(num_cpus=1)(_on_node)
+        self.tasks_per_node: Counter[str] = Counter()  # Ray node id -> tasks that finished there
+        self._lock = threading.Lock()
 
     def submit(self, fn: Callable, *args) -> Future:
-        remote = self._remote.get(fn)
-        if remote is None:
-            remote = self._remote[fn] = self._ray.remote(num_cpus=1)(fn)
-        return remote.remote(*args).future()
+        """`fn(*args)` as one Ray task of one CPU; the Future holds its result (the node it ran on is counted)."""
+        inner, outer = self._remote.remote(fn, *args).future(), Future()
+
+        def unwrap(f: Future) -> None:
+            if f.exception() is not None:
+                outer.set_exception(f.exception())
+                return
+            node, result = f.result()
+            with self._lock:
+                self.tasks_per_node[node] += 1
+            outer.set_result(result)
+
+        inner.add_done_callback(unwrap)
+        return outer
 
     def shutdown(self) -> None:
+        if self.tasks_per_node:
+            counts = ", ".join(f"{node[:8]}…: {n}" for node, n in self.tasks_per_node.most_common())
+            print(f"ray: {sum(self.tasks_per_node.values())} tasks ran on {len(self.tasks_per_node)} node(s) "
+                  f"({counts})", file=sys.stderr, flush=True)
+            self.tasks_per_node.clear()
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
         self._started = False
@@ -61,3 +82,10 @@ class RayExecutor:
 
     def __exit__(self, *exc) -> None:
         self.shutdown()
+
+
+def _on_node(fn: Callable, *args) -> tuple[str, Any]:
+    """The Ray task: (the id of the node it ran on, fn(*args))."""
+    import ray
+
+    return ray.get_runtime_context().get_node_id(), fn(*args)
