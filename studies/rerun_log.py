@@ -35,6 +35,7 @@ pixel (col·(W−1), row·(H−1)) like studies.video; NaN points are skipped.
 """
 from __future__ import annotations
 
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,7 @@ from robot_hal.interface import ARM, BASE_POSE, FINGERS, LIFT, MOTOR_DOF
 INSTALL_HINT = "--rerun needs rerun-sdk: pip install -e '.[rerun]' (the version is pinned in constraints.txt)"
 EYES = ("left", "right")
 JPEG_QUALITY = 90  # eyes are 256×128: a JPEG frame is ~10 kB instead of 98 kB raw
+FLUSH_ROWS = 256   # steps per chunk (a 150-step episode: one chunk per entity)
 
 COLORS = {"attention": (255, 30, 30), "predicted": (40, 90, 255), "keypoints": (250, 210, 0),
           "measured": (30, 120, 220), "commanded": (230, 120, 20), "path": (40, 160, 60)}
@@ -116,7 +118,10 @@ class EpisodeRecording:
             raise ValueError(f"{path}: rate_hz must be > 0, got {rate_hz!r}")
         self.rr, self.path = rr, Path(path)
         self.stage_names, self.rate_hz = tuple(stage_names), float(rate_hz)
-        self.rec = rr.RecordingStream("msarnn", recording_id=self.path.stem)
+        # one chunk per entity per FLUSH_ROWS steps, not per wall-clock tick: a closed-loop step takes
+        # ~0.2 s, and Rerun's default 8 ms tick made a chunk (with its schema) of every log call: 5× the bytes
+        self.rec = rr.RecordingStream("msarnn", recording_id=self.path.stem, batcher_config=rr.ChunkBatcherConfig(
+            flush_tick=timedelta(hours=1), flush_num_rows=FLUSH_ROWS, flush_num_bytes=64 << 20))
         self._sink = self.rec.memory_recording()
         self.rec.send_blueprint(_blueprint(rr))
         self._path_xy: list[tuple[float, float]] = []

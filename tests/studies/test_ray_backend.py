@@ -1,6 +1,6 @@
 """Sweeps on Ray: a tiny sweep as Ray tasks writes the process pool's records, and resumes exactly.
 
-Ray is an optional extra: without it this module is skipped (CI installs `.[test]`, not `.[ray]`)."""
+Ray is an optional extra, and in the test extra too (CI runs these); without Ray this module is skipped."""
 import os
 from pathlib import Path
 

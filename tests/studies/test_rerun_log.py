@@ -1,6 +1,5 @@
 """Rerun recordings: a demonstration and a closed-loop MSARNN episode written as .rrd, read back with
 Rerun's own reader (rerun.chunk.RrdReader): the entities, how many steps each holds, and values."""
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -92,21 +91,18 @@ def test_a_demonstration_reads_back_with_rerun_s_own_reader(tmp_path):
 
 
 def test_eval_rerun_writes_one_recording_per_closed_loop_episode(tmp_path):
-    """The shipped take_kettle MSARNN, 2 episodes of 4 steps: attention points P_t and P̂_{t+1} on both
-    eyes, keypoints projected by the twin, safety series, one .rrd per episode named by the record."""
+    """`msarnn eval --rerun` with the shipped take_kettle MSARNN, 2 episodes of 4 steps: attention points
+    P_t and P̂_{t+1} on both eyes, keypoints projected by the twin, safety series, one .rrd per episode,
+    named by its record."""
     pytest.importorskip("rerun", reason="rerun-sdk is not installed (optional extra: pip install -e '.[rerun]')")
-    from studies.policies import policy_name
     from studies.report import load_episodes
-    from studies.scenario import PolicyRef, Sweep, load_scenario
-    from studies.sweep import run_sweep
 
-    scn = load_scenario(ROOT / "scenarios" / "take_kettle" / "nominal.toml").with_episodes(2)
-    scn = dataclasses.replace(scn, horizon=4)
-    ckpt = str(ROOT / "checkpoints" / "take_kettle" / "msa")
-    sweep = Sweep(path=scn.path, name="rerun", description="", scenarios=(scn,),
-                  policies=(PolicyRef(name=policy_name(ckpt), path=ckpt),))
+    scn = tmp_path / "short.toml"  # the nominal scene, 4 control steps
+    scn.write_text(f'extends = "{ROOT / "scenarios" / "take_kettle" / "nominal.toml"}"\nname = "short"\n'
+                   'episodes = 2\nhorizon = 4\n')
     out = tmp_path / "run"
-    run_sweep(sweep, out, workers=1, reruns=2, quiet=True)
+    ckpt = str(ROOT / "checkpoints" / "take_kettle" / "msa")
+    assert main(["eval", "--policy", ckpt, "--scenario", str(scn), "--rerun", "--out", str(out)]) == 0
     recs = load_episodes(out)
     files = sorted((out / "rerun").glob("*.rrd"))
     assert len(files) == 2 and sorted(r["rerun"] for r in recs) == [str(f) for f in files]
