@@ -23,7 +23,7 @@ def _colour(i: int, n: int) -> str:
     return STAGE_COLOURS[-1] if i == n - 1 else STAGE_COLOURS[min(i, len(STAGE_COLOURS) - 2)]
 
 
-def _cell(ax, row, confidence: float) -> None:
+def _cell(ax, row) -> None:
     n = len(row.stages)
     paper = paper_stages(row.task, row.condition, row.policy) or {}
     for i, s in enumerate(row.stages):
@@ -76,7 +76,7 @@ def table_png(rows, title: str = "Success per stage", confidence: float = 0.99) 
                 ax.text(50, 0.5, "not run", ha="center", va="center", fontsize=7, color="grey", transform=ax.transData)
                 ax.set_ylim(0, 1)
                 continue
-            _cell(ax, row, confidence)
+            _cell(ax, row)
     legend = [Patch(color=STAGE_COLOURS[-1], label="success rate of a stage (%)"),
               Line2D([], [], color="black", marker="|", markersize=8, linewidth=1,
                      label=f"Wilson {100 * confidence:g}% interval"),

@@ -90,7 +90,7 @@ def _pixels(points, h: int, w: int) -> np.ndarray:
     return np.stack([p[:, 1] * (w - 1), p[:, 0] * (h - 1)], axis=1)
 
 
-def _blueprint(rr):
+def _blueprint():
     """The layout the viewer opens with: the eyes and the base on the left, the curves on the right."""
     import rerun.blueprint as rrb
 
@@ -123,7 +123,7 @@ class EpisodeRecording:
         self.rec = rr.RecordingStream("msarnn", recording_id=self.path.stem, batcher_config=rr.ChunkBatcherConfig(
             flush_tick=timedelta(hours=1), flush_num_rows=FLUSH_ROWS, flush_num_bytes=64 << 20))
         self._sink = self.rec.memory_recording()
-        self.rec.send_blueprint(_blueprint(rr))
+        self.rec.send_blueprint(_blueprint())
         self._path_xy: list[tuple[float, float]] = []
         self.steps = 0
         log = self.rec.log

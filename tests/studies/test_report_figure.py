@@ -29,7 +29,7 @@ def test_the_paper_s_tables_agree_where_they_overlap_and_unknown_cells_have_none
 def test_a_cell_draws_every_stage_its_interval_and_the_paper_s_rate():
     (row,) = summarize(_recs("place_coffee", "nominal", "msa", {"coarse": 45, "precise": 36}, 50))
     ax = Figure().add_subplot(1, 1, 1)
-    _cell(ax, row, 0.99)
+    _cell(ax, row)
     texts = [t.get_text() for t in ax.texts]
     assert texts == ["coarse 45/50 90%  paper 90%", "precise 36/50 72%  paper 72%"]
     diamonds = sorted(float(ln.get_xdata()[0]) for ln in ax.lines if ln.get_marker() == "D")
@@ -56,7 +56,7 @@ def test_a_zero_result_is_visible_and_a_missing_cell_says_not_run(tmp_path):
     assert pixels(with_zero) > pixels(not_run) + 20
     ax = Figure().add_subplot(1, 1, 1)
     (act_zero,) = [r for r in with_zero if r.policy == "act" and r.condition == "nominal"]
-    _cell(ax, act_zero, 0.99)
+    _cell(ax, act_zero)
     ticks = [ln for ln in ax.lines if ln.get_marker() == "|" and ln.get_color() in STAGE_COLOURS]  # not the caps
     assert len(ticks) == 2 and all(float(t.get_xdata()[0]) == 0.0 for t in ticks)
     assert ax.texts[1].get_text() == "lift 0/10 0%  paper 6%"
