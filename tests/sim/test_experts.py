@@ -151,3 +151,30 @@ def test_phase_expert_runs_phases_in_order_and_holds_at_the_end(robot):
         robot.command(a.target)
         obs = robot.observe()
     assert "wait" not in names and names[0] == "bend"
+
+
+def test_a_reference_posture_makes_the_goal_independent_of_the_current_arm(robot):
+    """With a posture, ik_goal solves from it: two different current arm poses (one on the posture's mirror
+    branch) give the same goal configuration, nearer the posture than the rule without one finds."""
+    posture = np.array([1.69, -0.58, -1.56, 1.78, 1.69, -1.63, 0.40])
+    goal = pose([0.50, -0.12, 0.88], grasp_rotation(-2.45))
+    a, b = np.array(HOME_POSE), np.array(HOME_POSE)
+    b[:7] = (1.69, -0.58, 1.56, 1.78, -1.69, -1.63, 0.40)   # the mirror branch of the posture
+    ctx = ExpertContext(robot, posture=posture)
+    sa, ok_a = ctx.ik_goal(goal, a)
+    sb, ok_b = ctx.ik_goal(goal, b)
+    assert ok_a and ok_b
+    assert np.allclose(sa[:7], sb[:7], atol=1e-9)
+    assert np.allclose(ctx.tcp_pose(sa), goal, atol=1e-3)
+    free = ExpertContext(robot)
+    fa, _ = free.ik_goal(goal, a)
+    fb, _ = free.ik_goal(goal, b)
+    dist = lambda s: float(np.linalg.norm(s[:7] - posture))  # noqa: E731
+    assert dist(sa) <= min(dist(fa), dist(fb)) + 1e-6
+
+
+def test_posture_is_validated(robot):
+    with pytest.raises(ValueError, match="7 finite"):
+        ExpertContext(robot, posture=[0.0] * 6)
+    with pytest.raises(ValueError, match="outside the arm's joint limits"):
+        ExpertContext(robot, posture=[0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0])   # r_j4's lower limit is 0

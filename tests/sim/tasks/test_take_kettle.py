@@ -64,3 +64,21 @@ def test_yaw_is_randomized_within_jitter():
     from sim.tasks.take_kettle import HANDLE_YAW
     assert np.all(np.abs(np.array(yaws) - HANDLE_YAW) <= 0.5)
     assert np.ptp(yaws) > 0.1
+
+
+def test_the_expert_takes_one_way_where_it_used_to_flip():
+    """Attempts 3 and 12 of `collect --seed 21` share a start × placement cell (−15 cm, 0 cm) and differ only
+    by the task's jitter; before the posture rule the expert's arm joint 3 went to −1.55 in one and +0.39
+    rad in the other (3.03 rad apart). Headless: the arm trajectory needs no images."""
+    from sim.episode import run_task_episode, scenario_world
+    from studies.collect import attempt_layout, attempt_spec
+
+    arms = []
+    for attempt in (3, 12):
+        assert attempt_layout(attempt) == (-0.15, 0.0)
+        spec = attempt_spec("take_kettle", attempt, 21, 0.5, *attempt_layout(attempt))
+        with scenario_world(spec, render=False, visuals=False) as w:
+            ep = run_task_episode(w, w.task.make_expert(), spec.horizon)
+            assert ep.success
+            arms.append(ep.log.motor[:, :7])
+    assert np.abs(arms[0] - arms[1]).max() < 0.6
