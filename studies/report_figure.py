@@ -54,10 +54,12 @@ def table_png(rows, title: str = "Success per stage", confidence: float = 0.99) 
     cells = {(r.task, r.condition, r.policy): r for r in rows}
     labels = {(r.task, r.condition): r.label for r in rows}
     stages = max(len(r.stages) for r in rows)
-    fig = Figure(figsize=(1.8 + 4.6 * len(policies), 1.2 + (0.32 * stages + 0.45) * len(pairs)))
+    legend_cols = 4 if len(policies) > 1 else 2  # one policy's figure is too narrow for the legend in one row
+    legend_h = 0.0 if legend_cols == 4 else 0.2
+    fig = Figure(figsize=(1.8 + 4.6 * len(policies), 1.2 + legend_h + (0.32 * stages + 0.45) * len(pairs)))
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(len(pairs), len(policies), left=1.5 / fig.get_figwidth(), right=0.99 - 2.0 / fig.get_figwidth(),
-                            top=1 - 0.9 / fig.get_figheight(), bottom=0.45 / fig.get_figheight(),
+                            top=1 - (0.9 + legend_h) / fig.get_figheight(), bottom=0.45 / fig.get_figheight(),
                             wspace=2.2 / 2.6, hspace=0.45)
     for i, pair in enumerate(pairs):
         for j, pol in enumerate(policies):
@@ -84,7 +86,7 @@ def table_png(rows, title: str = "Success per stage", confidence: float = 0.99) 
                      label="the paper's rate (Tables II, III)"),
               Line2D([], [], linestyle="none", marker="|", markersize=10, markeredgewidth=2.5,
                      color=STAGE_COLOURS[-1], label="tick at 0: a 0% result")]
-    fig.legend(handles=legend, loc="upper center", ncol=4, fontsize=7, frameon=False,
+    fig.legend(handles=legend, loc="upper center", ncol=legend_cols, fontsize=7, frameon=False,
                bbox_to_anchor=(0.5, 1 - 0.35 / fig.get_figheight()))
     fig.suptitle(title, fontsize=10, y=1 - 0.08 / fig.get_figheight(), va="top")
     buf = io.BytesIO()
