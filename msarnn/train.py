@@ -276,7 +276,7 @@ def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
 @restores_sigint  # the loop's Ctrl-C handler (StopAtCheckpoint) never outlives it
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
           on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False,
-          stage1: str | Path | None = None) -> TrainResult:
+          stage1: str | Path | None = None, stage1_other_data: bool = False) -> TrainResult:
     """Train per `cfg`. resume: "auto" (continue when the run holds a checkpoint), "require", "never".
     `log` gets the text lines (loss every log_every steps, validation, checkpoints); the progress bar
     (dataio.progress, on stderr; `quiet=True` hides it) shows steps, rate and ETA. `stage1`: a finished
@@ -289,7 +289,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     cfg = validate(cfg)
     run_dir = Path(run_dir)
     if stage1 is not None:
-        _seed_from_stage1(cfg, stage1, data_dir, run_dir, log)
+        _seed_from_stage1(cfg, stage1, data_dir, run_dir, log, other_data=stage1_other_data)
     restored = _restore(cfg, run_dir, resume)
     if restored is None and (run_dir / "losses.csv").exists():  # said, not silent (issue 22)
         log(f"{run_dir} holds no checkpoint (a run stopped before its first one): starting again from step 0")
@@ -461,9 +461,11 @@ def seed_config_from_stage1(cfg: TrainConfig, stage1: str | Path) -> TrainConfig
                                                                    threads=cfg.run.threads, device=cfg.run.device)))
 
 
-def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path, run_dir: Path, log) -> None:
+def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path, run_dir: Path, log,
+                      other_data: bool = False) -> None:
     """Put the stage-1 checkpoint `stage1` into a fresh `run_dir` as its step-optim.steps checkpoint (no
-    optimizer state: stage 2 has its own), after checking it is a finished stage 1 of this data."""
+    optimizer state: stage 2 has its own), after checking it is a finished stage 1 of this data
+    (`other_data`: of this task, on other demonstrations — said in the log and in stages.json)."""
     if cfg.stage2.steps < 1:
         raise ConfigError("--stage1 needs [stage2] steps ≥ 1 (it starts a run at stage 2)")
     if ckpt_io.step_checkpoints(run_dir):
@@ -477,7 +479,15 @@ def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
     want = {"train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx]}
     have = {k: ck.meta.get("data", {}).get(k) for k in want}
-    if have != want:
+    if other_data:
+        task = dataset_task(data_dir)
+        if ck.meta.get("task") != task:
+            raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: a checkpoint of task {ck.meta.get('task')!r}, but "
+                                          f"{data_dir} holds {task!r}; --stage1-other-data allows other "
+                                          f"demonstrations of the same task only")
+        log(f"stage 1 was trained on other demonstrations ({(ck.meta.get('data') or {}).get('dir')}); stage 2 "
+            f"trains on {data_dir} with the checkpoint's normalizer (--stage1-other-data)")
+    elif have != want:
         raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: trained on other episodes than {data_dir} splits into "
                                       f"(its train/val lists differ); stage 2 must see stage 1's split")
     # the same names could hold other demonstrations: the normalizer refitted on these training episodes
@@ -486,7 +496,7 @@ def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path
     if cfg.data.base_frame == "start":
         motors = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in motors]
     refit = MotorNormalizer.fit(motors, base_frame=cfg.data.base_frame)
-    if not (np.allclose(refit.mean, ck.normalizer.mean, rtol=0, atol=1e-5)
+    if not other_data and not (np.allclose(refit.mean, ck.normalizer.mean, rtol=0, atol=1e-5)
             and np.allclose(refit.std, ck.normalizer.std, rtol=1e-4, atol=1e-6)):
         worst = int(np.argmax(np.abs(refit.mean - ck.normalizer.mean)))
         raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: {data_dir} holds other demonstrations under the same "
@@ -497,8 +507,12 @@ def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path
 
     ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, ck.normalizer, step=ck.step, train_config=cfg,
                             metrics=ck.meta.get("metrics"),
-                            data={**(ck.meta.get("data") or {}), "fingerprint": dataset_fingerprint(data_dir)})
+                            data={**(ck.meta.get("data") or {}), **want, "dir": str(data_dir),
+                                  "fingerprint": dataset_fingerprint(data_dir),
+                                  "stage1_data": (ck.meta.get("data") or {}).get("dir")})
     _Stages(run_dir).note("stage1", {"updates": ck.step, "from_checkpoint": str(ck.path),
+                                     "trained_on": (ck.meta.get("data") or {}).get("dir"),
+                                     "other_data": bool(other_data),
                                      "val": (ck.meta.get("metrics") or {}).get("val", {})})
     log(f"stage 1: taken from {ck.path} (step {ck.step}); this run starts at stage 2")
 
@@ -542,6 +556,9 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--stage1", metavar="CKPT",
                    help="start a fresh RUN at stage 2 from this finished stage-1 checkpoint (its config and split; "
                         "the [stage2] section from --recipe/--config)")
+    p.add_argument("--stage1-other-data", action="store_true",
+                   help="with --stage1: the checkpoint may have been trained on other demonstrations of the same task "
+                        "(its normalizer is kept; recorded in stages.json)")
     p.add_argument("--resume", action="store_true", help="require an existing checkpoint in RUN to continue from")
     p.set_defaults(func=cli_main)
     return p
@@ -592,7 +609,11 @@ def cli_main(args) -> int:
             raise ConfigError("--stage1 starts a fresh run folder; --resume continues one: give one of them")
         cfg = seed_config_from_stage1(cfg, stage1)
     log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
-    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log, stage1=stage1)
+    other = bool(getattr(args, "stage1_other_data", False))
+    if other and stage1 is None:
+        raise ConfigError("--stage1-other-data goes with --stage1 CKPT")
+    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log, stage1=stage1,
+                   stage1_other_data=other)
     if result.val_metrics:
         log(f"final val: loss {result.val_metrics['loss']:.4g}, motor MSE {result.val_metrics['motor']:.4g}")
     return 0

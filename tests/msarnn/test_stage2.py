@@ -131,3 +131,18 @@ def test_stage2_config_is_validated():
         validate(apply_dict(tiny_train_config(), {"stage2": {"steps": -1}}))
     with pytest.raises(ConfigError, match="batch_sizes"):
         apply_dict(tiny_train_config(), {"stage2": {"batch_sizes": 4}})
+
+
+def test_stage1_other_data_continues_a_checkpoint_of_the_same_task_on_other_demonstrations(data, tmp_path):
+    first = train(replace(staged_config(), stage2=StageTwoConfig()), data, tmp_path / "s1", quiet=True, log=lambda m: None)
+    cfg = seed_config_from_stage1(staged_config(), first.checkpoint)
+    other = write_synthetic_dataset(tmp_path / "other", n=6, T=14)
+    lines = []
+    result = train(cfg, other, tmp_path / "s2", quiet=True, log=lines.append, stage1=first.checkpoint,
+                   stage1_other_data=True)
+    assert result.steps == 10 and any("trained on other demonstrations" in m for m in lines)
+    stages = json.loads((tmp_path / "s2" / "stages.json").read_text())
+    assert stages["stage1"]["other_data"] is True and stages["stage1"]["trained_on"] == str(data)
+    meta = ckpt_io.load_checkpoint(result.checkpoint).meta
+    assert meta["data"]["dir"] == str(other)
+    assert meta["normalization"]["mean"] == ckpt_io.load_checkpoint(first.checkpoint).meta["normalization"]["mean"]
