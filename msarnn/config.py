@@ -172,8 +172,8 @@ def cpu_recipe() -> TrainConfig:
       (benchmarks/bench_train_levers.py, docs/benchmarks.md); the first step compiles (~15-60 s).
     * the base pose in the odometry frame (base_frame "start"): relative to the episode's first step.
     * staged (msarnn.stage2): after stage 1, 1,500 updates of the hierarchical LSTM alone on the frozen
-      encoder's cached points of whole episodes (batch 8, Adam 1e-3 cosine, 3 colour-jittered copies),
-      continuing from stage 1: the pilot's 4/16 → 14/16 on validation (docs/model.md, "Staged training").
+      encoder's cached points of whole episodes (batch 16, Adam 1e-3 cosine, 3 colour-jittered copies),
+      continuing from stage 1: take_kettle validation 1/16 → 15/16 (batch 8: 13/16; docs/results.md).
     """
     return TrainConfig(
         recipe="cpu",
@@ -184,7 +184,7 @@ def cpu_recipe() -> TrainConfig:
                           lr_min_ratio=0.05, warmup_steps=50, grad_clip=1.0, alpha_ramp_fraction=0.5),
         run=RunConfig(device="cpu", threads=1, bf16=True, compile=True, checkpoint_every=200,
                       val_every=200, log_every=20),
-        stage2=StageTwoConfig(steps=1500, batch_size=8, lr=1e-3, lr_min_ratio=0.05, warmup_steps=50, weight_decay=1e-5,
+        stage2=StageTwoConfig(steps=1500, batch_size=16, lr=1e-3, lr_min_ratio=0.05, warmup_steps=50, weight_decay=1e-5,
                               grad_clip=1.0, alpha=0.1, copies=3, points_bf16=False, checkpoint_every=250,
                               val_every=250),
     )

@@ -82,6 +82,12 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
                                                  {"model.variant": recorded["model"]["variant"]}))
         if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
             resolved.pop("stage2"), recorded.pop("stage2")
+        # bookkeeping that a resume may change and that does not change the model (msarnn.train.RESUMABLE_CHANGES)
+        from msarnn.train import RESUMABLE_CHANGES
+        for dotted in RESUMABLE_CHANGES - {"optim.steps", "stage2.steps"}:
+            sec, key = dotted.split(".")
+            for cfg in (resolved, recorded):
+                cfg.get(sec, {}).pop(key, None)
         assert resolved == recorded, path
 
 
