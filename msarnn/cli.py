@@ -38,9 +38,9 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser: one sub-parser per command, each added by its own function (msarnn.cli_data,
-    msarnn.train.add_cli, msarnn.cli_studies), in the order `msarnn --help` lists them."""
+    msarnn.train_cli.add_cli, msarnn.cli_studies), in the order `msarnn --help` lists them."""
     from msarnn import cli_data, cli_studies
-    from msarnn.train import add_cli as add_train
+    from msarnn.train_cli import add_cli as add_train
 
     parser = _Parser(
         prog="msarnn", description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n")[1],

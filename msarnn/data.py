@@ -323,3 +323,25 @@ def full_sequences(data: EpisodeData, indices: Sequence[int], normalizer: MotorN
         yield mask_untaught(collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e]),
                                       None if data.keypoints is None else data.keypoints[e]) for e in chunk]),
                             [data.first_target(e) for e in chunk])
+
+
+def dataset_task(data_dir: str | Path) -> str | None:
+    """The task the episodes in `data_dir` demonstrate (from the first episode's metadata), or None."""
+    from dataio.dataset import list_episodes, read_meta
+    from dataio.lerobot_format import is_lerobot_dataset, lerobot_task
+
+    if is_lerobot_dataset(data_dir):
+        return lerobot_task(data_dir)
+    files = list_episodes(data_dir)
+    return read_meta(files[0]).get("task") if files else None
+
+
+def dataset_control_rate(data_dir: str | Path) -> float | None:
+    """The control rate [Hz] the episodes in `data_dir` were recorded at (meta control_rate_hz, LeRobot fps)."""
+    from dataio.dataset import list_episodes, read_meta
+    from dataio.lerobot_format import is_lerobot_dataset, lerobot_fps
+
+    if is_lerobot_dataset(data_dir):
+        return lerobot_fps(data_dir)
+    files = list_episodes(data_dir)
+    return float(read_meta(files[0])["control_rate_hz"]) if files else None

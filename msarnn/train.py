@@ -33,12 +33,10 @@ time, s/update and final validation figures.
 """
 from __future__ import annotations
 
-import argparse
 import functools
 import math
-import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -46,21 +44,22 @@ import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import (RECIPES, SECTIONS, ConfigError, TrainConfig, apply_overrides, config_to_dict,
-                           resolve_config, save_config_toml, train_config_from_dict, validate)
-from msarnn.data import BASE, MotorNormalizer, SequenceSampler, full_sequences, load_episodes, split_indices, to_start_frame
+from msarnn.config import (SECTIONS, ConfigError, TrainConfig, config_to_dict, save_config_toml,
+                           train_config_from_dict, validate)
+from msarnn.data import (BASE, MotorNormalizer, SequenceSampler, dataset_control_rate, dataset_task, full_sequences,
+                         load_episodes, split_indices, to_start_frame)
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
 from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
+from msarnn.staged_run import StagesLog, seed_run_from_stage1
 from dataio.progress import log_above, progress
 
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints", "run.compile", "stage2.steps",
                      "stage2.checkpoint_every", "stage2.val_every"}
-STAGES_FILE = "stages.json"
 
 StepCallback = Callable[[int, dict], None]
 
@@ -75,27 +74,6 @@ class TrainResult:
     val_metrics: dict          # last validation metrics (empty without a validation split)
 
 
-
-def dataset_task(data_dir: str | Path) -> str | None:
-    """The task the episodes in `data_dir` demonstrate (from the first episode's metadata), or None."""
-    from dataio.dataset import list_episodes, read_meta
-    from dataio.lerobot_format import is_lerobot_dataset, lerobot_task
-
-    if is_lerobot_dataset(data_dir):
-        return lerobot_task(data_dir)
-    files = list_episodes(data_dir)
-    return read_meta(files[0]).get("task") if files else None
-
-
-def dataset_control_rate(data_dir: str | Path) -> float | None:
-    """The control rate [Hz] the episodes in `data_dir` were recorded at (meta control_rate_hz, LeRobot fps)."""
-    from dataio.dataset import list_episodes, read_meta
-    from dataio.lerobot_format import is_lerobot_dataset, lerobot_fps
-
-    if is_lerobot_dataset(data_dir):
-        return lerobot_fps(data_dir)
-    files = list_episodes(data_dir)
-    return float(read_meta(files[0])["control_rate_hz"]) if files else None
 
 def lr_at(step: int, cfg: TrainConfig) -> float:
     """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr.
@@ -289,7 +267,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     cfg = validate(cfg)
     run_dir = Path(run_dir)
     if stage1 is not None:
-        _seed_from_stage1(cfg, stage1, data_dir, run_dir, log, other_data=stage1_other_data)
+        seed_run_from_stage1(cfg, stage1, data_dir, run_dir, log, other_data=stage1_other_data)
     restored = _restore(cfg, run_dir, resume)
     if restored is None and (run_dir / "losses.csv").exists():  # said, not silent (issue 22)
         log(f"{run_dir} holds no checkpoint (a run stopped before its first one): starting again from step 0")
@@ -321,7 +299,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     train_metrics: dict = {}
     val_metrics: dict = {}
     last_saved = start if restored is not None else -1
-    stages = _Stages(run_dir)
+    stages = StagesLog(run_dir)
 
     def log_train(done: int, metrics: dict, pace: "_Pace", label: str) -> None:
         sec = pace.sec_per_step()
@@ -411,209 +389,3 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     log(f"done: {final} ({float(pace.elapsed()):.0f} s this session)")
     return TrainResult(run_dir=run_dir, checkpoint=final, steps=max(start, total), resumed_from=start,
                        train_metrics=train_metrics, val_metrics=val_metrics)
-
-
-class _Stages:
-    """run_dir/stages.json: per stage its updates, wall time of the session that finished it, s/update, validation."""
-
-    def __init__(self, run_dir: Path) -> None:
-        self.path = run_dir / STAGES_FILE
-
-    def read(self) -> dict:
-        import json
-
-        try:
-            return json.loads(self.path.read_text())
-        except (OSError, ValueError):
-            return {}
-
-    def record(self, stage: int, steps: int, wall_s: float, updates_this_session: int, val: dict, **extra) -> None:
-        import json
-
-        from dataio.atomic import atomic_write_text
-
-        d = self.read()
-        d[f"stage{stage}"] = {"updates": steps, "updates_this_session": updates_this_session,
-                              "wall_s_this_session": round(wall_s, 1),
-                              "sec_per_update": round(wall_s / max(1, updates_this_session), 4),
-                              "val": {k: round(float(v), 7) for k, v in val.items()}, **extra}
-        atomic_write_text(self.path, json.dumps(d, indent=2))
-
-    def note(self, key: str, value) -> None:
-        import json
-
-        from dataio.atomic import atomic_write_text
-
-        d = self.read()
-        d[key] = value
-        atomic_write_text(self.path, json.dumps(d, indent=2))
-
-
-def seed_config_from_stage1(cfg: TrainConfig, stage1: str | Path) -> TrainConfig:
-    """The config of a run that starts at stage 2 from `stage1` (a checkpoint folder): the checkpoint's
-    own training config (model, data, optim, run: what stage 1 was) with `cfg`'s stage2 section."""
-    ck = ckpt_io.load_checkpoint(stage1)
-    if ck.meta.get("variant") not in ("msa", "sa", "mono") or not ck.meta.get("train_config"):
-        raise ckpt_io.CheckpointError(f"--stage1 {stage1}: not an MSARNN training checkpoint (variant "
-                                      f"{ck.meta.get('variant')!r}, train_config {'present' if ck.meta.get('train_config') else 'missing'})")
-    saved = train_config_from_dict(ck.meta["train_config"], str(ck.path))
-    return validate(replace(saved, stage2=cfg.stage2, run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
-                                                                   threads=cfg.run.threads, device=cfg.run.device)))
-
-
-def _seed_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | Path, run_dir: Path, log,
-                      other_data: bool = False) -> None:
-    """Put the stage-1 checkpoint `stage1` into a fresh `run_dir` as its step-optim.steps checkpoint (no
-    optimizer state: stage 2 has its own), after checking it is a finished stage 1 of this data
-    (`other_data`: of this task, on other demonstrations — said in the log and in stages.json)."""
-    if cfg.stage2.steps < 1:
-        raise ConfigError("--stage1 needs [stage2] steps ≥ 1 (it starts a run at stage 2)")
-    if ckpt_io.step_checkpoints(run_dir):
-        raise ckpt_io.CheckpointError(f"{run_dir}: already holds checkpoints; --stage1 starts a fresh run folder "
-                                      f"(resume it without --stage1)")
-    ck = ckpt_io.load_checkpoint(stage1)
-    if ck.step != cfg.optim.steps:
-        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: step {ck.step}, but its config's optim.steps is "
-                                      f"{cfg.optim.steps}: not a finished stage 1")
-    data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width)
-    train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
-    want = {"train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx]}
-    have = {k: ck.meta.get("data", {}).get(k) for k in want}
-    if other_data:
-        task = dataset_task(data_dir)
-        if ck.meta.get("task") != task:
-            raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: a checkpoint of task {ck.meta.get('task')!r}, but "
-                                          f"{data_dir} holds {task!r}; --stage1-other-data allows other "
-                                          f"demonstrations of the same task only")
-        log(f"stage 1 was trained on other demonstrations ({(ck.meta.get('data') or {}).get('dir')}); stage 2 "
-            f"trains on {data_dir} with the checkpoint's normalizer (--stage1-other-data)")
-    elif have != want:
-        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: trained on other episodes than {data_dir} splits into "
-                                      f"(its train/val lists differ); stage 2 must see stage 1's split")
-    # the same names could hold other demonstrations: the normalizer refitted on these training episodes
-    # must be the checkpoint's (a content check of every training motor value's mean and spread)
-    motors = [data.motor[i] for i in train_idx]
-    if cfg.data.base_frame == "start":
-        motors = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in motors]
-    refit = MotorNormalizer.fit(motors, base_frame=cfg.data.base_frame)
-    if not other_data and not (np.allclose(refit.mean, ck.normalizer.mean, rtol=0, atol=1e-5)
-            and np.allclose(refit.std, ck.normalizer.std, rtol=1e-4, atol=1e-6)):
-        worst = int(np.argmax(np.abs(refit.mean - ck.normalizer.mean)))
-        raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: {data_dir} holds other demonstrations under the same "
-                                      f"names (motor {worst}: mean {refit.mean[worst]:.5g} here, "
-                                      f"{ck.normalizer.mean[worst]:.5g} in the checkpoint's normalizer)")
-    model = ck.build_model("cpu")
-    from dataio.fingerprint import dataset_fingerprint
-
-    ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, ck.normalizer, step=ck.step, train_config=cfg,
-                            metrics=ck.meta.get("metrics"),
-                            data={**(ck.meta.get("data") or {}), **want, "dir": str(data_dir),
-                                  "fingerprint": dataset_fingerprint(data_dir),
-                                  "stage1_data": (ck.meta.get("data") or {}).get("dir")})
-    _Stages(run_dir).note("stage1", {"updates": ck.step, "from_checkpoint": str(ck.path),
-                                     "trained_on": (ck.meta.get("data") or {}).get("dir"),
-                                     "other_data": bool(other_data),
-                                     "val": (ck.meta.get("metrics") or {}).get("val", {})})
-    log(f"stage 1: taken from {ck.path} (step {ck.step}); this run starts at stage 2")
-
-
-# ----------------------------------------------------------------------------------------------
-# command line
-
-EPILOG = """example:
-  msarnn train --data data/take_kettle --out runs/kettle_msa --recipe cpu
-  msarnn train --data data/take_kettle --out runs/kettle_sa --recipe cpu --variant sa
-  msarnn train --data data/take_kettle --out runs/kettle_msa        # resumes runs/kettle_msa
-  msarnn train --data data/take_kettle --out runs/kettle_act --variant act     # baselines: act, act_ap, dp
-
-recipes: paper (the paper's Table I: Adam lr 1e-4, wd 1e-5, batch 4, 50K steps, 128x256; for a GPU)
-         cpu   (32x64 input, strides 1,2,2, 50-step windows, lr 3e-3 cosine, motor-input noise,
-                colour jitter, bf16, torch.compile, odometry frame, 1 thread, 2400 steps)
-The default recipe is paper when CUDA is available, else cpu. See docs/model.md.
-"""
-
-
-def add_cli(subparsers) -> argparse.ArgumentParser:
-    """Register `train` on an argparse subparsers object; the handler is set as `func`."""
-    p = subparsers.add_parser("train", help="train MSARNN on demonstration episodes",
-                              description="Train the stereo MSARNN policy (or an ablation) on episode_*.npz files.",
-                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", required=True, metavar="DIR",
-                   help="folder of episode_*.npz files, or a LeRobot v3.0 dataset (msarnn export-dataset)")
-    p.add_argument("--out", required=True, metavar="RUN", help="run folder (created; resumed when it holds a checkpoint)")
-    p.add_argument("--config", metavar="FILE", help="TOML config overriding the recipe (see configs/)")
-    p.add_argument("--recipe", choices=list(RECIPES), help="named recipe (default: paper with CUDA, else cpu)")
-    p.add_argument("--variant", choices=["msa", "sa", "mono", "act", "act_ap", "dp"],
-                   help="model variant (default: the recipe's, msa); act, act_ap, dp: the baselines (msarnn.baselines)")
-    p.add_argument("--msa-checkpoint", metavar="CKPT",
-                   help="act_ap only: the trained MSARNN msa checkpoint whose frozen encoder gives the attention points")
-    p.add_argument("--device", choices=["cpu", "cuda"], help="default: the recipe's")
-    p.add_argument("--steps", type=int, help="total optimizer steps")
-    p.add_argument("--seed", type=int, help="seed for initialization, split, batch order and augmentation")
-    p.add_argument("--val-fraction", type=float, help="share of episodes held out for validation")
-    p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
-    p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
-    p.add_argument("--stage1", metavar="CKPT",
-                   help="start a fresh RUN at stage 2 from this finished stage-1 checkpoint (its config and split; "
-                        "the [stage2] section from --recipe/--config)")
-    p.add_argument("--stage1-other-data", action="store_true",
-                   help="with --stage1: the checkpoint may have been trained on other demonstrations of the same task "
-                        "(its normalizer is kept; recorded in stages.json)")
-    p.add_argument("--resume", action="store_true", help="require an existing checkpoint in RUN to continue from")
-    p.set_defaults(func=cli_main)
-    return p
-
-
-def config_from_args(args) -> TrainConfig:
-    overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
-                 "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads,
-                 "stage2.steps": getattr(args, "stage2_steps", None)}
-    existing = ckpt_io.step_checkpoints(args.out)
-    if existing and args.config is None and args.recipe is None:
-        # Resuming without a config: continue the saved one, applying only what was given explicitly.
-        saved = ckpt_io.load_checkpoint(existing[-1])
-        cfg = train_config_from_dict(saved.meta["train_config"], str(saved.path))
-        return validate(apply_overrides(cfg, overrides))
-    default = "paper" if torch.cuda.is_available() else "cpu"
-    cfg = resolve_config(args.recipe, args.config, overrides, default_recipe=default)
-    if args.device is None and cfg.run.device == "cuda" and not torch.cuda.is_available():
-        print("[msarnn train] no CUDA device: running the recipe on the CPU (expect it to be slow)", file=sys.stderr)
-        cfg = replace(cfg, run=replace(cfg.run, device="cpu"))
-    return cfg
-
-
-def is_baseline_run(args) -> bool:
-    """A baseline's run: --variant names one, the config file's `variant` does, or --out holds its checkpoints."""
-    from msarnn.baselines import BASELINE_VARIANTS
-    from msarnn.config import load_toml
-
-    if args.variant is not None:
-        return args.variant in BASELINE_VARIANTS
-    if args.config is not None:
-        return load_toml(args.config).get("variant") in BASELINE_VARIANTS
-    existing = ckpt_io.step_checkpoints(args.out)
-    return bool(existing) and ckpt_io.load_checkpoint(existing[-1]).meta.get("variant") in BASELINE_VARIANTS
-
-
-def cli_main(args) -> int:
-    if is_baseline_run(args):
-        from msarnn.baselines.train import cli_main as baseline_main
-
-        return baseline_main(args)
-    if getattr(args, "msa_checkpoint", None):
-        raise ConfigError("--msa-checkpoint is for --variant act_ap only")
-    cfg = config_from_args(args)
-    stage1 = getattr(args, "stage1", None)
-    if stage1 is not None:
-        if args.resume:
-            raise ConfigError("--stage1 starts a fresh run folder; --resume continues one: give one of them")
-        cfg = seed_config_from_stage1(cfg, stage1)
-    log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
-    other = bool(getattr(args, "stage1_other_data", False))
-    if other and stage1 is None:
-        raise ConfigError("--stage1-other-data goes with --stage1 CKPT")
-    result = train(cfg, args.data, args.out, resume="require" if args.resume else "auto", log=log, stage1=stage1,
-                   stage1_other_data=other)
-    if result.val_metrics:
-        log(f"final val: loss {result.val_metrics['loss']:.4g}, motor MSE {result.val_metrics['motor']:.4g}")
-    return 0

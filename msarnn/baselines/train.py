@@ -183,7 +183,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
         f"{len(train_idx)} training / {len(val_idx)} validation episodes, {len(sampler)} samples; "
         f"{cfg.optim.steps} steps of batch {cfg.optim.batch_size} (≈{sampler.epochs(cfg.optim.steps):.1f} epochs); "
         f"loading took {time.perf_counter() - t0:.1f} s")
-    from msarnn.train import dataset_task
+    from msarnn.data import dataset_task
 
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx], "val_episodes": [data.names[i] for i in val_idx],
@@ -244,7 +244,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
 
 
 def cli_main(args) -> int:
-    """The `msarnn train` handler for baseline variants (msarnn.train.cli_main dispatches here)."""
+    """The `msarnn train` handler for baseline variants (msarnn.train_cli.cli_main dispatches here)."""
     overrides = {"optim.steps": args.steps, "run.seed": args.seed, "data.val_fraction": args.val_fraction,
                  "run.threads": args.threads, "run.device": args.device,
                  "data.msa_checkpoint": getattr(args, "msa_checkpoint", None)}

@@ -4,7 +4,8 @@ from conftest import tiny_train_config
 
 from msarnn.checkpoint import load_checkpoint
 from msarnn.data import load_episodes
-from msarnn.train import dataset_task, train
+from msarnn.data import dataset_task
+from msarnn.train import train
 from dataio.lerobot_format import export_lerobot
 from robot_hal.urdf_spec import MOTOR_NAMES
 

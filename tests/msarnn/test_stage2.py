@@ -10,7 +10,8 @@ import torch
 from msarnn import checkpoint as ckpt_io
 from msarnn.config import ConfigError, StageTwoConfig, apply_dict, validate
 from msarnn.hlstm import HierarchicalLSTM
-from msarnn.train import seed_config_from_stage1, train
+from msarnn.staged_run import seed_config_from_stage1
+from msarnn.train import train
 
 from conftest import tiny_train_config, write_synthetic_dataset
 

@@ -10,7 +10,8 @@ from conftest import tiny_train_config, write_synthetic_dataset
 
 from msarnn.checkpoint import CheckpointError, load_checkpoint, step_checkpoints
 from msarnn.config import ConfigError, load_toml
-from msarnn.train import add_cli, lr_at, train
+from msarnn.train import lr_at, train
+from msarnn.train_cli import add_cli
 
 quiet = lambda msg: None  # noqa: E731
 
@@ -105,7 +106,7 @@ def test_cli_trains_end_to_end_in_a_subprocess(dataset_dir, tmp_path):
     cfg.write_text('recipe = "cpu"\n[model]\nimage_height = 16\nimage_width = 32\nchannels = [4, 4, 4]\n'
                    'num_points = 2\npoint_hidden = 8\nmotor_hidden = 8\n[optim]\nbatch_size = 2\n'
                    '[run]\nbf16 = false\ncompile = false\nlog_every = 1\n[stage2]\nsteps = 2\nbatch_size = 2\nwarmup_steps = 1\n')
-    code = ("import argparse, sys; from msarnn.train import add_cli; p = argparse.ArgumentParser(); "
+    code = ("import argparse, sys; from msarnn.train_cli import add_cli; p = argparse.ArgumentParser(); "
             "s = p.add_subparsers(); add_cli(s); a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))")
     out = subprocess.run([sys.executable, "-c", code, "train", "--data", str(dataset_dir), "--out", str(tmp_path / "r"),
                           "--config", str(cfg), "--steps", "2", "--seed", "5"], capture_output=True, text=True, timeout=120)
