@@ -50,6 +50,11 @@ def add_collect(sub) -> None:
                    help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
                         "continuous = a seeded uniform draw over the taught range [-5, +5] cm per attempt; "
                         "fixed = always the nominal place (the layout before 2026-12-15)")
+    p.add_argument("--tempo", choices=["fixed", "varied"], default="fixed",
+                   help="the approach's tempo: fixed (every expert drive alike, default) or varied (a seeded drive "
+                        "speed and pauses per demonstration, as a teleoperator's: sim/tempo.py)")
+    p.add_argument("--start-jitter", type=number(0.0, 0.15, " m"), default=0.0,
+                   help="start distance drawn uniformly in --start-distance ± this per demonstration (default 0)")
     p.set_defaults(func=_cmd_collect)
 
 
@@ -57,7 +62,8 @@ def _cmd_collect(args) -> int:
     from studies.collect import collect
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
-                      start_distance=args.start_distance, placements=args.placements)
+                      start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
+                      start_jitter=args.start_jitter)
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from dataio import typed_toml
 from dataio.atomic import atomic_write_text
+from robot_hal.odometry import BASE_REPRS
 
 VARIANTS = ("msa", "sa", "mono")
 RECIPES = ("paper", "cpu")
@@ -72,6 +73,8 @@ class DataConfig:
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
     base_frame: str = "start"      # base pose as the model sees it: start (odometry: relative to the episode's
                                    # first step, the default) | world (the twin's world frame; comparison only)
+    base_repr: str = "pose"        # base x, y, yaw as a pose | velocity (the per-step displacement in the robot's
+                                   # own frame; the base drives until the images say stop: docs/model.md)
 
 
 @dataclass(frozen=True)
@@ -264,6 +267,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
          f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
     need(d.base_frame in ("world", "start"), f"[data] base_frame {d.base_frame!r} not in ['world', 'start']")
     need(d.base_frame == "world" or m.motor_dim == 13, "[data] base_frame = 'start' needs model.motor_dim = 13")
+    need(d.base_repr in BASE_REPRS, f"[data] base_repr {d.base_repr!r} not in {list(BASE_REPRS)}")
+    need(d.base_repr == "pose" or m.motor_dim == 13, "[data] base_repr = 'velocity' needs model.motor_dim = 13")
     need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
     need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
     need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")

@@ -63,6 +63,17 @@ def to_model_images(images: np.ndarray | torch.Tensor) -> torch.Tensor:
 
 
 from msarnn.preprocess import BASE, BASE_FRAMES, from_start_frame, to_start_frame  # noqa: E402,F401  (torch-free home)
+from robot_hal.odometry import BASE_REPRS, BaseCodec  # noqa: E402
+
+
+def model_motors(motors: Sequence[np.ndarray], base_frame: str = "world", base_repr: str = "pose") -> list[np.ndarray]:
+    """Recorded episodes' (T, D) motor vectors (world frame) → float32 as the model sees them: the base
+    in `base_frame`, as a pose or a per-step velocity (robot_hal.odometry.BaseCodec, the code the online
+    policy runs). 13-D vectors only when either is not the identity."""
+    codec = BaseCodec(base_frame, base_repr)
+    if codec.identity:
+        return [np.asarray(m, dtype=np.float32) for m in motors]
+    return [codec.encode_sequence(m).astype(np.float32) for m in motors]
 
 
 @dataclass
@@ -71,21 +82,29 @@ class MotorNormalizer:
 
     `base_frame` says in which frame the model sees the base pose: "world" (as the robot reports
     it) or "start" (relative to the episode's first observation, as odometry reset at the start
-    would: the start position is then not given away by proprioception, only by the images). It is
-    part of the checkpoint's normalization, so the policy applies the same transform online."""
+    would: the start position is then not given away by proprioception, only by the images).
+    `base_repr` says whether x, y, yaw are a pose ("pose") or the per-step displacement ("velocity",
+    robot_hal.odometry.BaseCodec). Both are part of the checkpoint's normalization, so the policy
+    applies the same transform online (`codec()`)."""
 
     mean: np.ndarray
     std: np.ndarray
     base_frame: str = "world"
+    base_repr: str = "pose"
 
     @classmethod
-    def fit(cls, motors: Sequence[np.ndarray], base_frame: str = "world") -> "MotorNormalizer":
-        """Fit on motor sequences already expressed in `base_frame`."""
+    def fit(cls, motors: Sequence[np.ndarray], base_frame: str = "world", base_repr: str = "pose") -> "MotorNormalizer":
+        """Fit on motor sequences already expressed in `base_frame` and `base_repr` (model_motors)."""
         if not motors:
             raise ValueError("cannot fit a motor normalizer on zero episodes")
         allm = np.concatenate([np.asarray(m, dtype=np.float64) for m in motors], axis=0)
         return cls(mean=allm.mean(0).astype(np.float32),
-                   std=np.maximum(allm.std(0), STD_FLOOR).astype(np.float32), base_frame=base_frame)
+                   std=np.maximum(allm.std(0), STD_FLOOR).astype(np.float32), base_frame=base_frame,
+                   base_repr=base_repr)
+
+    def codec(self) -> BaseCodec:
+        """A fresh per-episode BaseCodec for this normalization's base frame and representation."""
+        return BaseCodec(self.base_frame, self.base_repr)
 
     def normalize(self, x):
         if isinstance(x, torch.Tensor):
@@ -98,7 +117,10 @@ class MotorNormalizer:
         return np.asarray(x, dtype=np.float64) * self.std + self.mean
 
     def to_dict(self) -> dict:
-        return {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std], "base_frame": self.base_frame}
+        d = {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std], "base_frame": self.base_frame}
+        if self.base_repr != "pose":  # written only when set: checkpoints of the pose representation stay byte-identical
+            d["base_repr"] = self.base_repr
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "MotorNormalizer":
@@ -110,7 +132,11 @@ class MotorNormalizer:
         if frame not in BASE_FRAMES or (frame == "start" and mean.shape[0] != 13):
             raise ValueError(f"bad motor normalization: base_frame {frame!r} not in {list(BASE_FRAMES)} "
                              f"(\"start\" needs the 13-D motor vector)")
-        return cls(mean=mean, std=std, base_frame=frame)
+        rep = d.get("base_repr", "pose")  # checkpoints from before the field: a pose
+        if rep not in BASE_REPRS or (rep != "pose" and mean.shape[0] != 13):
+            raise ValueError(f"bad motor normalization: base_repr {rep!r} not in {list(BASE_REPRS)} "
+                             f"(\"velocity\" needs the 13-D motor vector)")
+        return cls(mean=mean, std=std, base_frame=frame, base_repr=rep)
 
 
 @dataclass

@@ -9,8 +9,8 @@
 
 The facts a checkpoint carries are read here once, for every policy: the task of its training data,
 the control rate of that data (`control_rate_hz`; robot_hal.loop.run_episode refuses a robot at
-another rate), the base-pose frame of its normalization (`base_frame "start"`: odometry from the
-episode's first observation) and the camera size a warm-up step uses (the URDF's, via RobotSpec).
+another rate), the base-pose frame and representation of its normalization (`base_frame "start"`: odometry
+from the episode's first observation; `base_repr "velocity"`: the per-step displacement) and the camera size a warm-up step uses (the URDF's, via RobotSpec).
 Per step, images are resized with msarnn.data.resize_images (cv2 INTER_AREA, the function training
 used) and scaled to [0, 1]; obs.motor (D,) is z-scored with the checkpoint's statistics.
 """
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from msarnn.checkpoint import Checkpoint, checkpoint_control_rate, checkpoint_task
-from msarnn.data import BASE, MotorNormalizer, from_start_frame, resize_images, to_model_images, to_start_frame
+from msarnn.data import MotorNormalizer, resize_images, to_model_images
 from robot_hal.interface import MOTOR_DOF, Observation
 
 
@@ -60,7 +60,7 @@ class OnlinePolicy:
         # the control rate of the training data [Hz]; robot_hal.loop.run_episode refuses a robot at another rate
         self.control_rate_hz: float | None = None
         self.control_rate_note: str | None = None  # set when the rate is assumed (a checkpoint from before it was recorded)
-        self._origin = None   # (3,) world base pose at the episode's first step (base_frame "start")
+        self._codec = normalizer.codec()   # the base as the model sees it (odometry frame, pose or velocity)
         self._t = 0
 
     def adopt(self, ckpt: Checkpoint) -> None:
@@ -73,7 +73,7 @@ class OnlinePolicy:
         return self.config.variant
 
     def reset(self) -> None:
-        self._origin = None
+        self._codec.reset()
         self._t = 0
 
     def warmup(self, height: int | None = None, width: int | None = None) -> None:
@@ -95,18 +95,17 @@ class OnlinePolicy:
         return to_model_images(resize_images(img, h, w))[None].to(self.device)
 
     def motor_in(self, obs) -> torch.Tensor:
-        """obs.motor (D,) → (1, D) z-scored, in the odometry frame of the episode's first observation when
-        the checkpoint's normalization says base_frame "start"."""
+        """obs.motor (D,) → (1, D) z-scored, the base as the checkpoint's normalization says (odometry frame
+        of the episode's first observation for base_frame "start"; the displacement since the last
+        observation for base_repr "velocity": robot_hal.odometry.BaseCodec)."""
         motor = np.asarray(obs.motor, dtype=np.float64)
         if motor.shape != (self.config.motor_dim,):
             raise ValueError(f"obs.motor has shape {motor.shape}; the model expects ({self.config.motor_dim},)")
-        if self.normalizer.base_frame == "start":
-            if self._origin is None:
-                self._origin = motor[BASE].copy()
-            motor = to_start_frame(motor, self._origin)
+        if not self._codec.identity:
+            motor = self._codec.encode(motor)
         return torch.from_numpy(self.normalizer.normalize(motor))[None].to(self.device)
 
     def motor_out(self, normalized: torch.Tensor) -> np.ndarray:
         """(D,) normalized prediction → (D,) float64 target [rad, m] in the world frame."""
         target = np.asarray(self.normalizer.denormalize(normalized.float().cpu().numpy()), dtype=np.float64)
-        return from_start_frame(target, self._origin) if self.normalizer.base_frame == "start" else target
+        return target if self._codec.identity else self._codec.decode(target)

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from msarnn.preprocess import BASE, from_start_frame, resize_images, to_start_frame
+from msarnn.preprocess import resize_images
+from robot_hal.odometry import BaseCodec
 
 STATE_NAMES = ("h_left", "c_left", "h_right", "c_right", "h_motor", "c_motor", "h_high")
 META_KEY = "msarnn"
@@ -101,6 +102,7 @@ class OnnxPolicy:
         self.mean = np.asarray(norm["mean"], dtype=np.float64)
         self.std = np.asarray(norm["std"], dtype=np.float64)
         self.base_frame = norm.get("base_frame", "world")
+        self._codec = BaseCodec(self.base_frame, norm.get("base_repr", "pose"))
         self.task = self.meta.get("task")
         self.control_rate_hz = self.meta.get("control_rate_hz")  # None in exports made before it was recorded
         self._inputs = {i.name for i in self.session.get_inputs()}   # mono's graph has no use for `right`
@@ -108,7 +110,7 @@ class OnnxPolicy:
 
     def reset(self) -> None:
         self._state = [np.zeros((1, n), np.float32) for n in self.meta["state_sizes"]]
-        self._origin = None
+        self._codec.reset()
         self._t = 0
 
     def _image(self, img: np.ndarray) -> np.ndarray:
@@ -122,17 +124,13 @@ class OnnxPolicy:
         left = self._image(obs.left)
         right = left if self.meta["variant"] == "mono" else self._image(obs.right)
         motor = np.asarray(obs.motor, dtype=np.float64)
-        if self.base_frame == "start":
-            if self._origin is None:
-                self._origin = motor[BASE].copy()
-            motor = to_start_frame(motor, self._origin)
+        motor = self._codec.encode(motor)
         m = ((motor - self.mean) / self.std).astype(np.float32)[None]
         feeds = {"left": left, "right": right, "motor": m, **dict(zip(STATE_NAMES, self._state))}
         out = self.session.run(None, {k: v for k, v in feeds.items() if k in self._inputs})
         self._state = out[3:]
         target = out[0][0].astype(np.float64) * self.std + self.mean
-        if self.base_frame == "start":
-            target = from_start_frame(target, self._origin)
+        target = self._codec.decode(target)
         info = {"points_left": out[1][0].astype(np.float64), "points_right": out[2][0].astype(np.float64),
                 "step": self._t, "latency_s": time.perf_counter() - t0}
         self._t += 1

@@ -16,7 +16,7 @@ import numpy as np
 from dataio.atomic import atomic_write_text
 from msarnn import checkpoint as ckpt_io
 from msarnn.config import ConfigError, TrainConfig, train_config_from_dict, validate
-from msarnn.data import BASE, MotorNormalizer, dataset_task, load_episodes, split_indices, to_start_frame
+from msarnn.data import BASE, MotorNormalizer, dataset_task, load_episodes, model_motors, split_indices
 
 STAGES_FILE = "stages.json"
 
@@ -49,13 +49,14 @@ class StagesLog:
 
 def seed_config_from_stage1(cfg: TrainConfig, stage1: str | Path) -> TrainConfig:
     """The config of a run that starts at stage 2 from `stage1` (a checkpoint folder): the checkpoint's
-    own training config (model, data, optim, run: what stage 1 was) with `cfg`'s stage2 section."""
+    own training config (model, data, optim, run: what stage 1 was) with `cfg`'s stage2 section and
+    `cfg`'s data.base_repr (stage 2 may learn the base as a velocity on a pose-trained stage 1)."""
     ck = ckpt_io.load_checkpoint(stage1)
     if ck.meta.get("variant") not in ("msa", "sa", "mono") or not ck.meta.get("train_config"):
         raise ckpt_io.CheckpointError(f"--stage1 {stage1}: not an MSARNN training checkpoint (variant "
                                       f"{ck.meta.get('variant')!r}, train_config {'present' if ck.meta.get('train_config') else 'missing'})")
     saved = train_config_from_dict(ck.meta["train_config"], str(ck.path))
-    return validate(replace(saved, stage2=cfg.stage2, run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
+    return validate(replace(saved, stage2=cfg.stage2, data=replace(saved.data, base_repr=cfg.data.base_repr), run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
                                                                    threads=cfg.run.threads, device=cfg.run.device)))
 
 
@@ -90,20 +91,24 @@ def seed_run_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | P
                                       f"(its train/val lists differ); stage 2 must see stage 1's split")
     # the same names could hold other demonstrations: the normalizer refitted on these training episodes
     # must be the checkpoint's (a content check of every training motor value's mean and spread)
-    motors = [data.motor[i] for i in train_idx]
-    if cfg.data.base_frame == "start":
-        motors = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in motors]
-    refit = MotorNormalizer.fit(motors, base_frame=cfg.data.base_frame)
+    motors = model_motors([data.motor[i] for i in train_idx], cfg.data.base_frame, ck.normalizer.base_repr)
+    refit = MotorNormalizer.fit(motors, base_frame=cfg.data.base_frame, base_repr=ck.normalizer.base_repr)
     if not other_data and not (np.allclose(refit.mean, ck.normalizer.mean, rtol=0, atol=1e-5)
             and np.allclose(refit.std, ck.normalizer.std, rtol=1e-4, atol=1e-6)):
         worst = int(np.argmax(np.abs(refit.mean - ck.normalizer.mean)))
         raise ckpt_io.CheckpointError(f"--stage1 {ck.path}: {data_dir} holds other demonstrations under the same "
                                       f"names (motor {worst}: mean {refit.mean[worst]:.5g} here, "
                                       f"{ck.normalizer.mean[worst]:.5g} in the checkpoint's normalizer)")
+    normalizer = ck.normalizer
+    if cfg.data.base_repr != ck.normalizer.base_repr:
+        normalizer = rebased_normalizer(ck.normalizer, [data.motor[i] for i in train_idx], cfg.data.base_frame,
+                                        cfg.data.base_repr)
+        log(f"stage 1 saw the base as a {ck.normalizer.base_repr}, stage 2 trains it as a {cfg.data.base_repr}: "
+            f"the base x, y, yaw statistics refitted on the training episodes, the rest kept")
     model = ck.build_model("cpu")
     from dataio.fingerprint import dataset_fingerprint
 
-    ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, ck.normalizer, step=ck.step, train_config=cfg,
+    ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, ck.step), model, normalizer, step=ck.step, train_config=cfg,
                             metrics=ck.meta.get("metrics"),
                             data={**(ck.meta.get("data") or {}), **want, "dir": str(data_dir),
                                   "fingerprint": dataset_fingerprint(data_dir),
@@ -111,5 +116,15 @@ def seed_run_from_stage1(cfg: TrainConfig, stage1: str | Path, data_dir: str | P
     StagesLog(run_dir).note("stage1", {"updates": ck.step, "from_checkpoint": str(ck.path),
                                      "trained_on": (ck.meta.get("data") or {}).get("dir"),
                                      "other_data": bool(other_data),
+                                     "base_repr": ck.normalizer.base_repr,
                                      "val": (ck.meta.get("metrics") or {}).get("val", {})})
     log(f"stage 1: taken from {ck.path} (step {ck.step}); this run starts at stage 2")
+
+
+def rebased_normalizer(norm: MotorNormalizer, motors: list[np.ndarray], base_frame: str, base_repr: str) -> MotorNormalizer:
+    """`norm` with the base x, y, yaw statistics refitted on `motors` (recorded, world frame) seen in
+    `base_repr`; every other DoF keeps `norm`'s statistics (the stage-1 model's inputs stay as trained)."""
+    refit = MotorNormalizer.fit(model_motors(motors, base_frame, base_repr), base_frame=base_frame, base_repr=base_repr)
+    mean, std = norm.mean.copy(), norm.std.copy()
+    mean[BASE], std[BASE] = refit.mean[BASE], refit.std[BASE]
+    return MotorNormalizer(mean=mean, std=std, base_frame=base_frame, base_repr=base_repr)

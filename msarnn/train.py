@@ -40,14 +40,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
 from msarnn.config import (SECTIONS, ConfigError, TrainConfig, config_to_dict, save_config_toml,
                            train_config_from_dict, validate)
-from msarnn.data import (BASE, MotorNormalizer, SequenceSampler, dataset_control_rate, dataset_task, full_sequences,
-                         load_episodes, split_indices, to_start_frame)
+from msarnn.data import (MotorNormalizer, SequenceSampler, dataset_control_rate, dataset_task, full_sequences,
+                         load_episodes, model_motors, split_indices)
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
@@ -191,12 +190,15 @@ def _load_data(cfg: TrainConfig, data_dir: str | Path, restored, run_dir: Path, 
     normalizer (fitted on the training episodes, or the restored one). Checks the data fits the config."""
     data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width, log=log)
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
-    if cfg.data.base_frame == "start":  # the base pose relative to each episode's first step, as online
-        data.motor = [to_start_frame(m, m[0, BASE]).astype(np.float32) for m in data.motor]
+    # the base as the online policy sees it: odometry from each episode's first step, a pose or a velocity
+    data.motor = model_motors(data.motor, cfg.data.base_frame, cfg.data.base_repr)
     normalizer = (restored.normalizer if restored is not None
-                  else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame))
-    if normalizer.base_frame != cfg.data.base_frame:
-        raise ValueError(f"{run_dir}: the checkpoint's base_frame is {normalizer.base_frame!r}, the config's {cfg.data.base_frame!r}")
+                  else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame,
+                                           base_repr=cfg.data.base_repr))
+    for key in ("base_frame", "base_repr"):
+        if getattr(normalizer, key) != getattr(cfg.data, key):
+            raise ValueError(f"{run_dir}: the checkpoint's {key} is {getattr(normalizer, key)!r}, "
+                             f"the config's {getattr(cfg.data, key)!r}")
     if cfg.optim.keypoint_weight > 0 and data.keypoints is None:
         raise ConfigError(f"optim.keypoint_weight = {cfg.optim.keypoint_weight} needs keypoints_px in the episodes of "
                           f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")

@@ -45,6 +45,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed for initialization, split, batch order and augmentation")
     p.add_argument("--val-fraction", type=float, help="share of episodes held out for validation")
     p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
+    p.add_argument("--base-repr", choices=["pose", "velocity"],
+                   help="the base x, y, yaw as a pose or a per-step velocity (data.base_repr; docs/model.md)")
     p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
     p.add_argument("--stage1", metavar="CKPT",
                    help="start a fresh RUN at stage 2 from this finished stage-1 checkpoint (its config and split; "
@@ -60,7 +62,7 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
 def config_from_args(args) -> TrainConfig:
     overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
                  "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads,
-                 "stage2.steps": getattr(args, "stage2_steps", None)}
+                 "stage2.steps": getattr(args, "stage2_steps", None), "data.base_repr": getattr(args, "base_repr", None)}
     existing = ckpt_io.step_checkpoints(args.out)
     if existing and args.config is None and args.recipe is None:
         # Resuming without a config: continue the saved one, applying only what was given explicitly.

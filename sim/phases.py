@@ -2,6 +2,7 @@
 plan with (timing, poses, IK: `ExpertContext`) is sim/experts.py, whose docstring gives the conventions.
 
     JointMove / GripperMove / CartesianMove / Hold / WaitUntil      the phases; any `Phase` subclass works
+    PacedMove(move, tempo)                 a JointMove at a demonstration's tempo (sim.tempo)
     stretch_to_fit(ctx, q, n, path_of)     plan n steps, stretch n until no step passes the step limit
     top_down_grasp(candidates, ...)        drive → approach → descend → close → grip → lift, shared by tasks
 """
@@ -81,6 +82,29 @@ class JointMove(PlannedPhase):
         g = np.clip(np.asarray(self.goal(ctx, q), dtype=np.float64), ctx.lower, ctx.upper)
         n = steps_for(g - q, ctx.step_rate(self.speed), self.min_steps)
         return joint_path(q, g, n)
+
+
+class PacedMove(JointMove):
+    """A JointMove at a sim.tempo.Tempo: `pause_before` steps at rest, the min-jerk move to the fraction
+    `pause_at` of the way, `pause_during` steps at rest, the rest of the move — each segment at
+    the move's speed × `speed_scale`. The same goal as the move it paces; with no pause one segment."""
+
+    def __init__(self, move: JointMove, tempo) -> None:
+        super().__init__(move.name, move.goal, move.speed * tempo.speed_scale, move.min_steps)
+        self.tempo = tempo
+
+    def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
+        g = np.clip(np.asarray(self.goal(ctx, q), dtype=np.float64), ctx.lower, ctx.upper)
+        rate, tempo = ctx.step_rate(self.speed), self.tempo
+        parts = [np.repeat(q[None, :], tempo.pause_before, axis=0)]
+        if tempo.pause_during > 0:
+            mid = q + tempo.pause_at * (g - q)
+            parts += [joint_path(q, mid, steps_for(mid - q, rate, self.min_steps)),
+                      np.repeat(mid[None, :], tempo.pause_during, axis=0),
+                      joint_path(mid, g, steps_for(g - mid, rate, self.min_steps))]
+        else:
+            parts.append(joint_path(q, g, steps_for(g - q, rate, self.min_steps)))
+        return np.concatenate(parts, axis=0)
 
 
 class GripperMove(JointMove):
@@ -198,8 +222,21 @@ class PhaseExpert(abc.ABC):
     @abc.abstractmethod
     def phases(self) -> list[Phase]: ...
 
+    def set_tempo(self, tempo) -> None:
+        """Drive at `tempo` (sim.tempo.Tempo) from the next reset on: the phase named "drive" (a JointMove)
+        becomes a PacedMove; the fixed Tempo() leaves the expert as it is."""
+        self.tempo = tempo
+        self.reset()
+
     def reset(self) -> None:
-        self._phases = list(self.phases())
+        phases = list(self.phases())
+        tempo = getattr(self, "tempo", None)
+        if tempo is not None and not tempo.fixed:
+            drives = [i for i, p in enumerate(phases) if p.name == "drive" and isinstance(p, JointMove)]
+            if not drives:
+                raise ValueError(f"{type(self).__name__}: no JointMove phase named 'drive' to pace")
+            phases[drives[0]] = PacedMove(phases[drives[0]], tempo)
+        self._phases = phases
         self._index = -1
         self._q: np.ndarray | None = None
         self.phase = "start"

@@ -51,9 +51,13 @@ from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import append_record, open_log, repair_cut_line
 from studies.jobs import executor, run_jobs
 from studies.scenario import EpisodeSpec
+from sim.tempo import Tempo, draw_tempo
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous")
+TEMPOS = ("fixed", "varied")
+#: the largest --start-jitter [m]: the start stays a "50 cm" start (100 and 150 cm never in training data)
+MAX_START_JITTER = 0.15
 
 
 def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
@@ -287,7 +291,7 @@ def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
 
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
-            placements: str = "taught") -> dict:
+            placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict."""
     if task not in TASK_REGISTRY:
         raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
@@ -306,10 +310,21 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--out {out}: is a file; allowed: a dataset folder (created when missing)")
     if placements not in PLACEMENTS:
         raise InputError(f"--placements {placements!r}: allowed {list(PLACEMENTS)}")
+    if tempo not in TEMPOS:
+        raise InputError(f"--tempo {tempo!r}: allowed {list(TEMPOS)}")
+    if isinstance(start_jitter, bool) or not isinstance(start_jitter, (int, float)) or not 0 <= start_jitter <= MAX_START_JITTER:
+        raise InputError(f"--start-jitter {start_jitter!r}: allowed 0 .. {MAX_START_JITTER} m")
+    try:
+        TaskConfig(start_distance=start_distance - start_jitter)
+        TaskConfig(start_distance=start_distance + start_jitter)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"--start-distance {start_distance} ± --start-jitter {start_jitter}: {e}") from None
     from studies.provenance import policy_fingerprint
 
     settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON,
                 "placements": placements}
+    if tempo != "fixed" or start_jitter > 0:  # keys only when used: older collections' settings stay equal
+        settings |= {"tempo": tempo, "start_jitter": float(start_jitter)}
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -317,7 +332,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             old = json.loads(sfile.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
-        if not isinstance(old, dict) or {k: old.get(k) for k in settings} != settings:
+        keys = [*settings, *(k for k in ("tempo", "start_jitter") if isinstance(old, dict) and k in old and k not in settings)]
+        if not isinstance(old, dict) or {k: old.get(k) for k in keys} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
         then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
         if then != fingerprints:
@@ -327,7 +343,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
-    make_attempt = _attempt_maker(task, out, seed, start_distance, placements)
+    make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter))
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -364,10 +380,43 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     return summary
 
 
-def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str) -> Callable[[int], Attempt]:
+@dataclass(frozen=True)
+class PacedExpert:
+    """The policy of a collection attempt at a drawn tempo, built in the worker (studies.rollout): the
+    task's expert with `set_tempo(tempo)` (sim.tempo)."""
+
+    tempo: Tempo
+
+    def make(self, world, base: Path | None = None):
+        expert = world.task.make_expert()
+        expert.set_tempo(self.tempo)
+        return expert
+
+    def __str__(self) -> str:
+        return f"expert at tempo {self.tempo.to_dict()}"
+
+
+def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str, start_jitter: float
+                      ) -> tuple[float, Tempo]:
+    """(start distance [m], Tempo) of attempt `attempt`: `start_distance` plus a uniform draw in
+    ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied"), both from a
+    generator seeded by (`seed`, `attempt`) of their own (the layout's draws are unchanged)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
+    distance = start_distance + (float(rng.uniform(-start_jitter, start_jitter)) if start_jitter > 0 else 0.0)
+    return round(distance, 4), (draw_tempo(rng) if tempo == "varied" else Tempo())
+
+
+def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
+                   start_jitter: float = 0.0) -> Callable[[int], Attempt]:
     def make_attempt(a: int) -> Attempt:
-        spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
-        return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
+        if tempo == "fixed" and start_jitter == 0:  # the collections made before tempo variation, unchanged
+            spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
+            return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
+        distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter)
+        spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed))
+        meta = {"tempo": pace.to_dict(), "start_distance": distance}
+        return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),
+                       policy=PacedExpert(pace) if not pace.fixed else "expert", log=meta)
     return make_attempt
 
 

@@ -24,7 +24,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import torch
 
 from msarnn import checkpoint as ckpt_io
@@ -34,7 +33,7 @@ from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_d
                                      validate)
 from msarnn.baselines.data import ChunkSampler, fixed_batches
 from msarnn.config import ConfigError, config_to_dict
-from msarnn.data import BASE, MotorNormalizer, load_episodes, split_indices, to_start_frame
+from msarnn.data import MotorNormalizer, load_episodes, model_motors, split_indices
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CsvLog
 from msarnn.train import lr_at  # one schedule for both trainers (it reads only cfg.optim)
@@ -146,8 +145,7 @@ def train(cfg: BaselineTrainConfig, data_dir: str | Path, run_dir: str | Path, *
     t0 = time.perf_counter()
     data = load_episodes(data_dir, m.image_height, m.image_width, log=log)
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
-    if cfg.data.base_frame == "start":
-        data.motor = [to_start_frame(x, x[0, BASE]).astype(np.float32) for x in data.motor]
+    data.motor = model_motors(data.motor, cfg.data.base_frame)  # the base as the online policy sees it
     normalizer = (restored.normalizer if restored is not None
                   else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame))
 

@@ -236,3 +236,24 @@ def test_steps_before_label_from_are_inputs_but_never_targets(tmp_path):
 def test_a_bad_label_from_is_a_dataset_error_naming_the_file(tmp_path, bad):
     with pytest.raises(DatasetError, match=r"episode_000000\.npz: meta 'label_from'"):
         load_episodes(_with_label_from(tmp_path, {0: bad}), 8, 16)
+
+
+def test_the_base_representation_travels_with_the_normalizer_and_model_motors_is_the_online_view():
+    from msarnn.data import MotorNormalizer, model_motors
+    from robot_hal.odometry import BaseCodec
+
+    norm = MotorNormalizer(mean=np.zeros(13, np.float32), std=np.ones(13, np.float32), base_frame="start",
+                           base_repr="velocity")
+    assert MotorNormalizer.from_dict(norm.to_dict()).base_repr == "velocity"
+    assert "base_repr" not in MotorNormalizer(norm.mean, norm.std, "start").to_dict()   # old checkpoints unchanged
+    assert MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13}).base_repr == "pose"
+    with pytest.raises(ValueError, match=r"base_repr 'speed' not in \['pose', 'velocity'\]"):
+        MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13, "base_repr": "speed"})
+    rng = np.random.default_rng(3)
+    motors = [np.cumsum(rng.normal(size=(T, 13)) * 0.01, 0) for T in (5, 9)]
+    for frame, rep in [("start", "velocity"), ("start", "pose"), ("world", "velocity")]:
+        seen = model_motors(motors, frame, rep)
+        for m, s in zip(motors, seen):
+            codec = BaseCodec(frame, rep)
+            assert s.dtype == np.float32
+            assert np.allclose(s, np.stack([codec.encode(row) for row in m]), atol=1e-6)

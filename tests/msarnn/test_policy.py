@@ -98,3 +98,31 @@ def test_a_start_frame_policy_is_blind_to_where_the_episode_starts(tmp_path, fra
     shifted = np.allclose(b[:, 9:11] - a[:, 9:11], [1.0, -2.0], atol=1e-5) and np.allclose(np.delete(b, [9, 10], 1),
                                                                                             np.delete(a, [9, 10], 1), atol=1e-5)
     assert shifted == (frame == "start")
+
+
+def test_a_velocity_policy_sees_displacements_and_drives_from_where_the_base_is(tmp_path):
+    """base_repr "velocity" (kept in the checkpoint): the model's base input is the displacement since the
+    last observation (zero at the first), and its predicted displacement is applied to the base pose
+    observed now, so an episode whose base starts elsewhere gets the same model inputs and the same
+    targets shifted by that offset; where the base stands after a step is where the next one starts."""
+    torch.manual_seed(0)
+    model = MSARNN(tiny_model_config("msa")).eval()
+    norm = MotorNormalizer(mean=np.zeros(13, np.float32), std=np.full(13, 0.2, np.float32), base_frame="start",
+                           base_repr="velocity")
+    path = save_checkpoint(tmp_path / "ck", model, norm, step=1)
+    policy = MSARNNPolicy.from_checkpoint(path, threads=None)
+    assert (policy.normalizer.base_frame, policy.normalizer.base_repr) == ("start", "velocity")
+    ep = synthetic_episode(1, T=4, H=64, W=128)
+    m0 = ep.motor[0].astype(np.float64)
+    seen = policy.motor_in(_obs(ep.left[0], ep.right[0], m0))[0].numpy() * 0.2
+    assert np.allclose(seen[9:12], 0) and np.allclose(np.delete(seen, [9, 10, 11]), np.delete(m0, [9, 10, 11]), atol=1e-6)
+    moved = m0.copy()
+    moved[9] += 0.03
+    seen = policy.motor_in(_obs(ep.left[1], ep.right[1], moved))[0].numpy() * 0.2
+    assert np.allclose(seen[9:12], [0.03 * np.cos(m0[11]), -0.03 * np.sin(m0[11]), 0], atol=1e-6)
+    target = policy.motor_out(torch.zeros(13))
+    assert np.allclose(target[9:12], moved[9:12])   # a zero displacement holds the base where it is now
+    policy.reset()
+    a, b = _run(policy, ep, np.zeros(2)), _run(policy, ep, np.array([1.0, -2.0]))
+    assert np.allclose(b[:, 9:11] - a[:, 9:11], [1.0, -2.0], atol=1e-5)
+    assert np.allclose(np.delete(b, [9, 10], 1), np.delete(a, [9, 10], 1), atol=1e-5)

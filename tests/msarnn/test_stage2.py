@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 import torch
 
@@ -147,3 +148,36 @@ def test_stage1_other_data_continues_a_checkpoint_of_the_same_task_on_other_demo
     meta = ckpt_io.load_checkpoint(result.checkpoint).meta
     assert meta["data"]["dir"] == str(other)
     assert meta["normalization"]["mean"] == ckpt_io.load_checkpoint(first.checkpoint).meta["normalization"]["mean"]
+
+
+def test_stage2_can_learn_the_base_as_a_velocity_on_a_pose_trained_stage1(data, tmp_path):
+    """--stage1 with data.base_repr "velocity": the base x, y, yaw statistics are refitted on the velocity
+    view of the training episodes, every other DoF keeps stage 1's; the run's checkpoints say velocity,
+    so the online policy drives by displacements; a run trained as a velocity from the start does too."""
+    from msarnn.data import MotorNormalizer, load_episodes, model_motors, split_indices
+    from msarnn.policy import MSARNNPolicy
+
+    first = train(replace(staged_config(), stage2=StageTwoConfig()), data, tmp_path / "s1", quiet=True, log=lambda m: None)
+    pose_norm = ckpt_io.load_checkpoint(first.checkpoint).normalizer
+    asked = staged_config(stage1_steps=999)
+    cfg = seed_config_from_stage1(replace(asked, data=replace(asked.data, base_repr="velocity")), first.checkpoint)
+    assert cfg.data.base_repr == "velocity"
+    lines = []
+    result = train(cfg, data, tmp_path / "s2", quiet=True, log=lines.append, stage1=first.checkpoint)
+    assert any("stage 2 trains it as a velocity" in line for line in lines)
+    norm = ckpt_io.load_checkpoint(result.checkpoint).normalizer
+    assert (pose_norm.base_repr, norm.base_repr) == ("pose", "velocity")
+    keep = [i for i in range(13) if i not in (9, 10, 11)]
+    assert np.array_equal(norm.mean[keep], pose_norm.mean[keep]) and np.array_equal(norm.std[keep], pose_norm.std[keep])
+    eps = load_episodes(data, cfg.model.image_height, cfg.model.image_width)
+    train_idx, _ = split_indices(len(eps), cfg.data.val_fraction, cfg.run.seed)
+    refit = MotorNormalizer.fit(model_motors([eps.motor[i] for i in train_idx], "start", "velocity"))
+    assert np.allclose(norm.mean[9:12], refit.mean[9:12]) and not np.allclose(norm.mean[9:12], pose_norm.mean[9:12])
+    assert json.loads((tmp_path / "s2" / "stages.json").read_text())["stage1"]["base_repr"] == "pose"
+    assert MSARNNPolicy.from_checkpoint(result.checkpoint, threads=None).normalizer.base_repr == "velocity"
+    # resuming that run keeps the velocity (the checkpoint's normalizer and the saved config agree)
+    again = train(cfg, data, tmp_path / "s2", quiet=True, log=lambda m: None)
+    assert again.steps == result.steps
+    whole_cfg = replace(staged_config(), data=replace(staged_config().data, base_repr="velocity"))
+    whole = train(whole_cfg, data, tmp_path / "v", quiet=True, log=lambda m: None)
+    assert ckpt_io.load_checkpoint(whole.checkpoint).normalizer.base_repr == "velocity"

@@ -56,3 +56,32 @@ def test_collect_rejects_a_folder_of_another_collection(tmp_path):
 def test_collect_rejects_unknown_task(tmp_path):
     with pytest.raises(ValueError, match="allowed"):
         collect("make_tea", 1, tmp_path, quiet=True)
+
+
+def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
+    """--tempo varied / --start-jitter: each attempt's drive tempo and start distance come from the
+    collection seed, are recorded in the episode's metadata, and the robot really starts there and
+    waits its pause before setting off."""
+    from studies.collect import attempt_variation
+
+    draws = [attempt_variation(a, 5, 0.5, "varied", 0.08) for a in range(40)]
+    assert draws == [attempt_variation(a, 5, 0.5, "varied", 0.08) for a in range(40)]
+    assert draws != [attempt_variation(a, 6, 0.5, "varied", 0.08) for a in range(40)]
+    assert all(0.42 <= d <= 0.58 for d, _ in draws) and len({d for d, _ in draws}) == 40
+    assert attempt_variation(0, 5, 0.5, "fixed", 0.0) == (0.5, attempt_variation(0, 5, 0.5, "fixed", 0.08)[1])
+
+    summary = collect("take_kettle", 1, tmp_path, workers=1, seed=5, quiet=True, tempo="varied", start_jitter=0.08)
+    assert summary["kept"] == 1, summary
+    ep = load_episode(list_episodes(tmp_path)[0])
+    distance, tempo = draws[0]
+    assert ep.meta["start_distance"] == distance and ep.meta["tempo"] == tempo.to_dict()
+    assert ep.motor[0, 9] == pytest.approx(-distance, abs=2e-3)
+    moving = np.where(np.abs(np.diff(ep.motor[:, 9])) > 1e-4)[0]
+    assert moving[0] >= tempo.pause_before
+    assert ep.motor[-1, 9] == pytest.approx(0.0, abs=0.02)    # drove to the working pose: x = 0
+    with pytest.raises(ValueError, match="holds a collection made with"):
+        collect("take_kettle", 1, tmp_path, workers=1, seed=5, quiet=True)   # the fixed tempo: another collection
+    with pytest.raises(ValueError, match=r"--start-jitter 0.3: allowed 0 .. 0.15 m"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.3)
+    with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied'\]"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
