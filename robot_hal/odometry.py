@@ -130,6 +130,13 @@ class BaseCodec:
         return out
 
 
+def base_twist(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """(3,) base pose (x, y, yaw) and its rate (ẋ, ẏ, yaẇ) in the odometry (or world) frame → (3,) the twist
+    a velocity-commanded base takes: vx forward and vy left in the robot's own frame [m/s], wz [rad/s]."""
+    c, s = np.cos(float(pose[2])), np.sin(float(pose[2]))
+    return np.array([c * velocity[0] + s * velocity[1], -s * velocity[0] + c * velocity[1], velocity[2]], np.float64)
+
+
 def integrate_base_steps(first: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """(3,) the first pose and (T, 3) per-step displacements (step 0 ignored, as `encode` makes it zero)
     → (T, 3) the poses they reach: the inverse of a velocity episode, for checks and plots."""

@@ -51,6 +51,8 @@ from robot_hal.interface import (
     RobotInterface,
     RobotSpec,
 )
+from robot_hal.interface import BASE_POSE
+from robot_hal.odometry import base_twist
 from robot_hal.real_config import (
     TRANSPORT_KINDS,
     CameraConfig,
@@ -412,6 +414,8 @@ class RealRobotDriver(RobotInterface):
             stats["max_late_s"] = max(stats["max_late_s"], late)
             try:
                 self._transport.send_setpoint(sp.position - self._offsets, sp.velocity, sp.acceleration)
+                if self._transport.base_velocity_command:
+                    self._transport.send_base_twist(base_twist(sp.position[BASE_POSE], sp.velocity[BASE_POSE]))
             except Exception as e:  # any transport failure ends the stream safely
                 self._set_fault(f"transport.send_setpoint failed: {type(e).__name__}: {e}")
                 break

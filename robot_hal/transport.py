@@ -62,6 +62,10 @@ class Transport(abc.ABC):
     #: True: the robot runs safety + servo itself; the driver calls send_target / reset_robot and
     #: streams no setpoints (module docstring).
     servo_on_robot: bool = False
+    #: True: the base takes velocity commands (a twist) rather than poses: with the servo here the
+    #: driver calls `send_base_twist` after every `send_setpoint` with the servo's base velocity in
+    #: the robot's own frame (robot_hal.odometry.base_twist); docs/hardware.md, "A base commanded by velocity".
+    base_velocity_command: bool = False
 
     @abc.abstractmethod
     def connect(self) -> None:
@@ -86,6 +90,11 @@ class Transport(abc.ABC):
     @abc.abstractmethod
     def close(self) -> None:
         """Release the link (idempotent)."""
+
+    def send_base_twist(self, twist: np.ndarray) -> None:
+        """base_velocity_command only: (3,) vx [m/s] forward, vy [m/s] left, wz [rad/s], robot frame, at servo
+        rate (the base part of the setpoint just sent, differentiated and rotated; the lift stays a position)."""
+        raise NotImplementedError(f"{type(self).__name__} commands the base by pose (base_velocity_command = False)")
 
     def send_target(self, target: np.ndarray) -> None:
         """servo_on_robot only: one safety-checked control-rate target (D,), raw units; never blocks on motion."""

@@ -305,3 +305,53 @@ def test_close_brakes_to_rest_first(ready):
     _, V, _ = _check_stream_limits(driver, transport)
     np.testing.assert_allclose(V[-1], 0.0, atol=1e-9)
     assert transport.stops == 1 and transport.closes == 1
+
+
+class TwistTransport(MemoryTransport):
+    """A base that takes velocity commands: records every twist next to the setpoint it follows."""
+
+    base_velocity_command = True
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.twists = []
+
+    def send_base_twist(self, twist):
+        with self.lock:
+            self.twists.append((len(self.sent), np.array(twist, dtype=np.float64)))
+
+
+def test_a_velocity_commanded_base_gets_the_servo_base_velocity_in_the_robot_frame(tmp_path):
+    from robot_hal.odometry import base_twist
+
+    write_calibration(tmp_path)
+    transport = TwistTransport(raw(TEST_HOME))
+    driver = RealRobotDriver.from_config(write_config(tmp_path, READY), spec=SPEC, transport=transport)
+    try:
+        driver.reset(TEST_HOME)
+        limits = limits_from_spec(SPEC, driver.control_period)
+        target, yaw = TEST_HOME.copy(), TEST_HOME[11]
+        for _ in range(10):   # drive straight ahead along the base's heading
+            step = 0.5 * limits.max_step[9]
+            target = target.copy()
+            target[9] += step * np.cos(yaw)
+            target[10] += step * np.sin(yaw)
+            driver.command(target)
+            time.sleep(driver.control_period)
+    finally:
+        driver.close()
+    P, V, _ = transport.arrays()
+    assert len(transport.twists) >= len(P) - 1 and transport.twists
+    off = np.array([OFFSETS.get(n, 0.0) for n in SPEC.names])
+    for k, twist in transport.twists:
+        np.testing.assert_allclose(twist, base_twist(P[k - 1, 9:12] + off[9:12], V[k - 1, 9:12]), atol=1e-12)
+    moving = [tw for _, tw in transport.twists if abs(tw[0]) > 1e-3]
+    assert moving and all(tw[0] > 0 and abs(tw[1]) < 1e-6 * max(1.0, tw[0]) + 1e-9 for tw in moving)
+    # the same rule at any heading: forward motion in the world is +vx in the robot frame
+    np.testing.assert_allclose(base_twist([0, 0, np.pi / 2], [0, 0.3, 0.1]), [0.3, 0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(base_twist([0, 0, 0.0], [0, 0.3, 0]), [0, 0.3, 0], atol=1e-12)
+
+
+def test_a_pose_commanded_transport_is_never_sent_a_twist():
+    with pytest.raises(NotImplementedError, match="commands the base by pose"):
+        MemoryTransport(raw(TEST_HOME)).send_base_twist(np.zeros(3))
