@@ -107,20 +107,6 @@ def attempt_spec(task: str, index: int, seed: int, start_distance: float, latera
                        size_scale=nominal.size_scale, placement=placement)
 
 
-class _KeypointRecorder:
-    """Wraps a policy: records the task keypoints' image positions at every observation it is given."""
-
-    def __init__(self, policy, world, rows: list) -> None:
-        self.policy, self.world, self.rows = policy, world, rows
-
-    def reset(self) -> None:
-        self.policy.reset()
-
-    def step(self, obs):
-        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
-        return self.policy.step(obs)
-
-
 @dataclass(frozen=True)
 class EpisodeWriter:
     """The recorder of a collection attempt (studies.rollout): both images, the motor vector, the
@@ -144,8 +130,10 @@ class _Recording:
         self.writer, self.world = writer, world
         self.lefts, self.rights, self.motors, self.targets, self.stages, self.keypoints = [], [], [], [], [], []
 
-    def wrap(self, policy) -> _KeypointRecorder:
-        return _KeypointRecorder(policy, self.world, self.keypoints)
+    def wrap(self, policy) -> "KeypointRecorder":
+        from studies.rollout import KeypointRecorder
+
+        return KeypointRecorder(policy, self.world, self.keypoints)
 
     def on_step(self, t, obs, action, res, flags) -> None:
         self.lefts.append(obs.left)

@@ -32,6 +32,21 @@ from studies.scenario import EpisodeSpec
 TRACE_KEYS = ("points_left", "points_right", "h_motor")
 
 
+class KeypointRecorder:
+    """Wraps a policy: appends the task keypoints' image positions (2, K, 2) (robot.project: row, col in
+    [0, 1] per eye) at every observation it is given, before the policy acts on it."""
+
+    def __init__(self, policy, world, rows: list) -> None:
+        self.policy, self.world, self.rows = policy, world, rows
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def step(self, obs):
+        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
+        return self.policy.step(obs)
+
+
 def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None = None,
                          video_path: str | Path | None = None, base: Path | None = None,
                          trace_path: str | Path | None = None, recorder=None, visuals: bool = True) -> dict:
@@ -39,8 +54,9 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None 
     `recorder` and `visuals`: the module docstring (collection).
 
     `trace_path`: also write an .npz of per-step arrays (T steps): motor (T, D) observed R_t,
-    target (T, D) commanded, stages (T, S) and, for an MSARNN policy, points_left / points_right
-    (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
+    target (T, D) commanded, stages (T, S), keypoints_px (T, 2, K, 2) the task keypoints' image
+    positions in each eye when images are rendered, and, for an MSARNN policy, points_left /
+    points_right (T, N, 2) and h_motor (T, H) — the low-level motor LSTM's hidden state (paper Fig. 10)."""
     from sim.episode import run_task_episode, scenario_world
 
     t0 = time.perf_counter()
@@ -58,6 +74,9 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None 
         recording = recorder.open(world) if recorder is not None else None
         if recording is not None:
             policy = recording.wrap(policy)
+        keypoints_px: list = []
+        if trace_path is not None and render:  # where the task's keypoints are in the images the policy sees
+            policy = KeypointRecorder(policy, world, keypoints_px)
         rate_hz = 1.0 / world.robot.control_period  # the video plays at the rate the robot ran
 
         def on_step(t, obs, action, res, flags):
@@ -96,6 +115,8 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None 
 
         write_mp4(frames, video_path, fps=rate_hz)
     if trace_path is not None:
+        if keypoints_px and len(keypoints_px) == len(trace["motor"]):
+            trace["keypoints_px"] = [np.asarray(k, dtype=np.float32) for k in keypoints_px]
         _write_trace(trace_path, {k: np.stack(v) for k, v in trace.items() if v}, spec)
     return episode_record(spec, str(policy_ref), policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
                           time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,

@@ -27,6 +27,10 @@ def test_an_msarnn_episode_records_its_steps_and_writes_a_trace(tmp_path):
         assert z["motor"].shape == z["target"].shape == (6, 13) and z["stages"].shape == (6, 2)
         assert float(z["lateral_offset"]) == pytest.approx(rec["lateral_offset"])
         assert np.abs(z["h_motor"][1:] - z["h_motor"][:-1]).max() > 0  # the state evolves
+        # the kettle handle's image position in both eyes at every observation the policy saw
+        kp = z["keypoints_px"]
+        assert kp.shape == (6, 2, 1, 2) and np.all((kp > 0) & (kp < 1))
+        assert abs(kp[0, 0, 0, 1] - kp[0, 1, 0, 1]) > 0.01           # stereo disparity between the eyes
 
 
 def test_the_expert_trace_has_no_model_state_and_a_checkpoint_of_another_task_is_refused(tmp_path):
