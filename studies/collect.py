@@ -130,7 +130,7 @@ class _Recording:
         self.writer, self.world = writer, world
         self.lefts, self.rights, self.motors, self.targets, self.stages, self.keypoints = [], [], [], [], [], []
 
-    def wrap(self, policy) -> "KeypointRecorder":
+    def wrap(self, policy):
         from studies.rollout import KeypointRecorder
 
         return KeypointRecorder(policy, self.world, self.keypoints)
