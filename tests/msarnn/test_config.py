@@ -65,8 +65,9 @@ def test_shipped_config_files_resolve():
 
 def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     """configs/train_cpu_look.toml is what every shipped MSARNN checkpoint was trained
-    with (the ablations with their --variant); it must stay equal to what their checkpoint.json recorded.
-    The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
+    with (the ablations with their --variant), or its float32 twin configs/study/look_fp32.toml (the
+    take_kettle ablations of 2026-12-22, on an AVX2-only CPU); it must stay equal to what their
+    checkpoint.json recorded. The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
     import json
     from pathlib import Path
 
@@ -78,17 +79,20 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
         # fields added after a checkpoint was trained read as their defaults (what loading it does)
         meta = json.loads(path.read_text())
         recorded = config_to_dict(train_config_from_dict(meta["train_config"], str(path)))
-        resolved = config_to_dict(resolve_config("cpu", root / "configs" / "train_cpu_look.toml",
-                                                 {"model.variant": recorded["model"]["variant"]}))
-        if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
-            resolved.pop("stage2"), recorded.pop("stage2")
-        # bookkeeping that a resume may change and that does not change the model (msarnn.train.RESUMABLE_CHANGES)
         from msarnn.train import RESUMABLE_CHANGES
-        for dotted in RESUMABLE_CHANGES - {"optim.steps", "stage2.steps"}:
-            sec, key = dotted.split(".")
-            for cfg in (resolved, recorded):
-                cfg.get(sec, {}).pop(key, None)
-        assert resolved == recorded, path
+        candidates = []
+        for recipe in ("train_cpu_look.toml", "study/look_fp32.toml"):
+            resolved = config_to_dict(resolve_config("cpu", root / "configs" / recipe,
+                                                     {"model.variant": recorded["model"]["variant"]}))
+            if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
+                resolved.pop("stage2"), recorded.pop("stage2", None)
+            # bookkeeping that a resume may change and that does not change the model (msarnn.train.RESUMABLE_CHANGES)
+            for dotted in RESUMABLE_CHANGES - {"optim.steps", "stage2.steps"}:
+                sec, key = dotted.split(".")
+                for cfg in (resolved, recorded):
+                    cfg.get(sec, {}).pop(key, None)
+            candidates.append(resolved)
+        assert recorded in candidates, path
 
 
 @pytest.mark.parametrize("model, optim, words", [
