@@ -69,6 +69,8 @@ class DataConfig:
     contrast: float = 0.0          # per-sequence contrast factor drawn from [1-c, 1+c]
     color: float = 0.0             # per-sequence, per-RGB-channel gain drawn from [1-g, 1+g]
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
+    zoom_out: float = 0.0          # per-sequence zoom-out by a scale drawn from [1-z, 1] (the scene as from further
+                                   # away: msarnn.data.zoom_out); stage 2's cached copies never zoom
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
     base_frame: str = "start"      # base pose as the model sees it: start (odometry: relative to the episode's
@@ -263,6 +265,7 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     for k in ("brightness", "contrast", "color"):
         need(0.0 <= getattr(d, k) < 1.0, f"[data] {k} must be in [0, 1), got {getattr(d, k)}")
     need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
+    need(0.0 <= d.zoom_out < 1.0, f"[data] zoom_out must be in [0, 1), got {d.zoom_out}")
     need(d.motor_noise >= 0 and d.motor_offset_noise >= 0,
          f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
     need(d.base_frame in ("world", "start"), f"[data] base_frame {d.base_frame!r} not in ['world', 'start']")

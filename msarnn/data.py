@@ -236,7 +236,7 @@ class Batch:
 def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
              keypoints: np.ndarray | None = None) -> tuple[torch.Tensor, np.ndarray | None]:
     """frames (T, 2, 3, H, W) float [0, 1]; one draw for the whole sequence, both eyes. Keypoints
-    (T, 2, K, 2) (row, col) in [0, 1] move with the image shift."""
+    (T, 2, K, 2) (row, col) in [0, 1] move with the image shift and the zoom."""
     t, e, c, h, w = frames.shape
     if aug.shift_px > 0:
         s = aug.shift_px
@@ -251,7 +251,29 @@ def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
         g = rng.uniform(1 - aug.color, 1 + aug.color, size=3)
         gain = torch.as_tensor(b * g, dtype=frames.dtype).reshape(1, 1, 3, 1, 1)
         frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
+    if aug.zoom_out > 0:  # drawn last: the draws above are those of configs without it
+        scale = float(rng.uniform(1.0 - aug.zoom_out, 1.0))
+        frames, keypoints = zoom_out(frames, scale, keypoints)
     return frames, keypoints
+
+
+def zoom_out(frames: torch.Tensor, scale: float, keypoints: np.ndarray | None = None
+             ) -> tuple[torch.Tensor, np.ndarray | None]:
+    """frames (T, 2, 3, H, W) shrunk by `scale` ≤ 1 about the image centre (area filter), the border
+    filled by edge replication: the scene as from further away (a pinhole camera backing off along its
+    axis shrinks a scene at one depth about the principal point). Keypoints (T, 2, K, 2) follow."""
+    t, e, c, h, w = frames.shape
+    nh, nw = max(2, round(h * scale)), max(2, round(w * scale))
+    if (nh, nw) == (h, w):
+        return frames, keypoints
+    small = F.interpolate(frames.reshape(t * e, c, h, w), size=(nh, nw), mode="area")
+    top, left = (h - nh) // 2, (w - nw) // 2
+    out = F.pad(small, (left, w - nw - left, top, h - nh - top), mode="replicate").reshape(t, e, c, h, w)
+    if keypoints is not None:
+        rows = (top + keypoints[..., 0] * (nh - 1)) / max(h - 1, 1)
+        cols = (left + keypoints[..., 1] * (nw - 1)) / max(w - 1, 1)
+        keypoints = np.stack([rows, cols], axis=-1).astype(np.float32)
+    return out, keypoints
 
 
 def mask_untaught(batch: Batch, first_targets: Sequence[int]) -> Batch:

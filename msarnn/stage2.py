@@ -32,7 +32,7 @@ keeps its term. Learning rate: linear warm-up over stage2.warmup_steps, cosine t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -64,13 +64,16 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
     device = next(model.parameters()).device
     out: dict[int, list[torch.Tensor]] = {}
     train = set(train_idx)
+    # the copies are colour-jittered only: a zoomed copy would teach the recurrent core that the object's
+    # apparent size says nothing about how far it is (stage 1's zoom_out is for the encoder alone)
+    no_zoom = replace(cfg.data, zoom_out=0.0)
     for e in sorted(set(train_idx) | set(val_idx)):
         frames = data.images[e]
         copies = []
         for k in range(1 + (cfg.stage2.copies if e in train else 0)):
             f = frames.float().div_(255.0)
             if k > 0:
-                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), cfg.data)
+                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), no_zoom)
             pts = []
             for s in range(0, f.shape[0], chunk):
                 part = f[s:s + chunk].to(device)

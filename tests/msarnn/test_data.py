@@ -257,3 +257,25 @@ def test_the_base_representation_travels_with_the_normalizer_and_model_motors_is
             codec = BaseCodec(frame, rep)
             assert s.dtype == np.float32
             assert np.allclose(s, np.stack([codec.encode(row) for row in m]), atol=1e-6)
+
+
+def test_zoom_out_shrinks_the_scene_about_the_centre_and_the_keypoints_follow():
+    from msarnn.data import _augment, zoom_out
+    from msarnn.config import DataConfig
+
+    f = torch.zeros(3, 2, 3, 32, 64)
+    f[:, :, :, 10:12, 40:44] = 1.0                                   # a bright object off-centre
+    kp = np.zeros((3, 2, 1, 2), np.float32)
+    kp[..., 0], kp[..., 1] = 10.5 / 31, 41.5 / 63
+    out, k = zoom_out(f, 0.5, kp)
+    ys, xs = np.where(out[0, 0, 0].numpy() > 0.2)
+    assert abs(ys.mean() / 31 - k[0, 0, 0, 0]) < 0.02 and abs(xs.mean() / 63 - k[0, 0, 0, 1]) < 0.02
+    assert abs(k[0, 0, 0, 0] - 0.5) < abs(kp[0, 0, 0, 0] - 0.5)      # nearer the centre, half as far
+    assert (out[0, 0, 0] > 0.2).sum() < (f[0, 0, 0] > 0.2).sum()     # and smaller
+    assert zoom_out(f, 1.0, kp)[0] is f
+    # the draws of a config without zoom are unchanged, with it the same seed gives the same zoom
+    plain = _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2))[0]
+    zoomed = _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2, zoom_out=0.5))[0]
+    again = _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2, zoom_out=0.5))[0]
+    assert torch.equal(zoomed, again) and not torch.equal(plain, zoomed)
+    assert torch.equal(plain, _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2))[0])
