@@ -20,7 +20,7 @@ from msarnn.policy import MSARNNPolicy  # noqa: E402
 from robot_hal.interface import Observation  # noqa: E402
 
 
-def _checkpoint(tmp_path, variant="msa"):
+def _checkpoint(tmp_path, variant="msa", base_repr="pose"):
     torch.manual_seed(0)
     model = MSARNN(ModelConfig(variant=variant, image_height=32, image_width=64, num_points=4, channels=(4, 8, 8),
                                strides=(1, 2, 2), point_hidden=8, motor_hidden=12))
@@ -30,7 +30,7 @@ def _checkpoint(tmp_path, variant="msa"):
             m.running_var.uniform_(0.5, 1.5)
     rng = np.random.default_rng(0)
     norm = MotorNormalizer(mean=rng.normal(size=13).astype(np.float32), std=rng.uniform(0.1, 1, 13).astype(np.float32),
-                           base_frame="start")
+                           base_frame="start", base_repr=base_repr)
     return save_checkpoint(tmp_path / "ckpt", model, norm, step=1, data={"task": "take_kettle"})
 
 
@@ -47,9 +47,9 @@ def _observations(n=20, seed=1):
     return out
 
 
-@pytest.mark.parametrize("variant", ["msa", "sa", "mono"])
-def test_the_onnx_step_matches_the_torch_policy_over_an_episode(tmp_path, variant):
-    ckpt = _checkpoint(tmp_path, variant)
+@pytest.mark.parametrize("variant, base_repr", [("msa", "pose"), ("sa", "pose"), ("mono", "pose"), ("msa", "velocity")])
+def test_the_onnx_step_matches_the_torch_policy_over_an_episode(tmp_path, variant, base_repr):
+    ckpt = _checkpoint(tmp_path, variant, base_repr)
     meta = export_onnx(ckpt, tmp_path / "p.onnx")
     assert meta["variant"] == variant and meta["task"] == "take_kettle"
     ref = MSARNNPolicy.from_checkpoint(ckpt, threads=None, bf16=False, warmup=False)
