@@ -131,6 +131,12 @@ class StageTwoConfig:
     points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
                                    # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
                                    # convolutions are ~40× slower than float32 on this CPU (docs/benchmarks.md)
+    # longer approaches synthesised from the demonstrations (msarnn.stage2.extended_approach; issue 21): per
+    # training episode `approach_copies` sequences that start up to `approach_extend` m further back, the first
+    # frame zoomed out as from there and growing back while the base drives the extra distance; 0 = none
+    approach_copies: int = 0
+    approach_extend: float = 0.0   # m, the largest extra distance (drawn uniformly in [0, approach_extend])
+    approach_depth: float = 1.1    # m, camera-to-object distance in the first frame (the zoom's scale: Z / (Z + d))
     checkpoint_every: int = 250
     val_every: int = 250
 
@@ -297,6 +303,11 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(s2.warmup_steps >= 0 and s2.grad_clip >= 0, "[stage2] warmup_steps and grad_clip must be ≥ 0")
     need(s2.alpha >= 0 and math.isfinite(s2.alpha), f"[stage2] alpha must be a finite number ≥ 0, got {s2.alpha}")
     need(s2.copies >= 0, f"[stage2] copies must be ≥ 0, got {s2.copies}")
+    need(s2.approach_copies >= 0, f"[stage2] approach_copies must be ≥ 0, got {s2.approach_copies}")
+    need(0.0 <= s2.approach_extend <= 2.0, f"[stage2] approach_extend must be in [0, 2] m, got {s2.approach_extend}")
+    need(s2.approach_depth > 0, f"[stage2] approach_depth must be > 0 m, got {s2.approach_depth}")
+    need(s2.approach_copies == 0 or (s2.approach_extend > 0 and m.motor_dim == 13),
+         "[stage2] approach_copies > 0 needs approach_extend > 0 and model.motor_dim = 13")
     for k in ("checkpoint_every", "val_every"):
         need(getattr(s2, k) >= 1, f"[stage2] {k} must be ≥ 1, got {getattr(s2, k)}")
     _check_sizes(cfg, need)
@@ -310,7 +321,7 @@ SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num
                "model.chunk_horizon": 1000,
                "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
                "optim.steps": 10**9, "run.threads": 4096, "stage2.steps": 10**9, "stage2.batch_size": 65536,
-               "stage2.copies": 64}
+               "stage2.copies": 64, "stage2.approach_copies": 64}
 
 
 def _check_sizes(cfg: TrainConfig, need) -> None:

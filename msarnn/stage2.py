@@ -39,19 +39,61 @@ import numpy as np
 import torch
 
 from msarnn.config import TrainConfig
-from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught
+from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, zoom_out
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
 
 
 @dataclass
 class PointCache:
-    """points[e][k]: (T_e, 2, N, 2) float32 tensor, the frozen encoder's points of episode e's copy k."""
+    """points[e][k]: (T_e, 2, N, 2) float32 tensor, the frozen encoder's points of episode e's copy k;
+    motors[e][k]: that copy's (T, D) motor vectors (model view, not normalized) when they are not the
+    episode's own (a synthesised longer approach, `extended_approach`), else None."""
 
     points: dict[int, list[torch.Tensor]]
+    motors: dict[int, list[np.ndarray | None]] | None = None
 
     def copies(self, e: int) -> int:
         return len(self.points[e])
+
+    def motor(self, e: int, k: int) -> np.ndarray | None:
+        return None if self.motors is None else self.motors[e][k]
+
+
+def extended_approach(motor: np.ndarray, base_repr: str, extra: float) -> tuple[np.ndarray, int] | None:
+    """A demonstration's (T, 13) motor vectors (model view) preceded by a drive of `extra` m straight ahead
+    along the start heading, at the demonstration's own median drive speed, the arm and everything else
+    held as at its first step: ((n + T, 13), n prefix steps), or None when the base never drives forward.
+    Pose view (odometry frame): the prefix runs x from 0 to `extra` and the demonstration's poses move
+    `extra` ahead; velocity view: the prefix's displacements are (v, 0, 0), the demonstration's own stay."""
+    x = motor[:, 9] if base_repr == "pose" else np.cumsum(motor[:, 9])
+    steps = np.diff(x)
+    drive = steps[steps > 1e-3]
+    if len(drive) == 0 or extra <= 0:
+        return None
+    n = int(math.ceil(extra / float(np.median(drive))))
+    v = extra / n
+    prefix = np.repeat(motor[:1], n, axis=0).astype(np.float64)
+    rest = np.array(motor, dtype=np.float64, copy=True)
+    if base_repr == "pose":
+        prefix[:, 9] = motor[0, 9] + v * np.arange(n)
+        prefix[:, 10:12] = motor[0, 10:12]
+        rest[:, 9] += extra
+    else:
+        prefix[:, 9:12] = (v, 0.0, 0.0)
+        prefix[0, 9:12] = 0.0            # nothing moved before the first observation
+        rest[0, 9:12] = (v, 0.0, 0.0)    # the step from the prefix's last pose to the demonstration's first
+    return np.concatenate([prefix, rest]).astype(np.float32), n
+
+
+def approach_frames(first: torch.Tensor, n: int, extra: float, depth: float) -> torch.Tensor:
+    """(n, 2, 3, H, W) float: the first frame (2, 3, H, W) as from `extra` m further back, growing back to
+    scale 1 while the base drives: step i zoomed out by Z / (Z + r_i), r_i = extra · (1 − i / n), Z = `depth`."""
+    out = []
+    for i in range(n):
+        r = extra * (1.0 - i / n)
+        out.append(zoom_out(first[None], depth / (depth + r))[0][0])
+    return torch.stack(out)
 
 
 @torch.no_grad()
@@ -63,6 +105,7 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
     model.set_bf16(cfg.stage2.points_bf16)
     device = next(model.parameters()).device
     out: dict[int, list[torch.Tensor]] = {}
+    motors: dict[int, list[np.ndarray | None]] = {}
     train = set(train_idx)
     # the copies are colour-jittered only: a zoomed copy would teach the recurrent core that the object's
     # apparent size says nothing about how far it is (stage 1's zoom_out is for the encoder alone)
@@ -81,7 +124,20 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
                 pts.append(torch.stack([pl, pr], dim=1).float().cpu())
             copies.append(torch.cat(pts, 0))
         out[e] = copies
-    return PointCache(out)
+        motors[e] = [None] * len(copies)
+        s2 = cfg.stage2
+        if e in train and s2.approach_copies > 0 and data.first_target(e) == 0:
+            for j in range(s2.approach_copies):
+                extra = float(np.random.default_rng([cfg.run.seed, 29, e, j]).uniform(0.0, s2.approach_extend))
+                ext = extended_approach(data.motor[e], cfg.data.base_repr, extra)
+                if ext is None:
+                    continue
+                motor, n = ext
+                prefix = approach_frames(frames[0].float().div_(255.0), n, extra, s2.approach_depth).to(device)
+                pl, pr = model.extract_points(prefix[:, 0], prefix[:, 1])
+                out[e].append(torch.cat([torch.stack([pl, pr], dim=1).float().cpu(), copies[0]], 0))
+                motors[e].append(motor)
+    return PointCache(out, motors)
 
 
 @dataclass
@@ -121,6 +177,7 @@ class PointSampler:
             raise ValueError("stage 2 needs at least one training episode")
         self.cache, self.indices, self.data, self.cfg = cache, list(indices), data, cfg
         self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
+        self.normalizer = normalizer
         self._perm: dict[int, np.ndarray] = {}
 
     def _episode(self, j: int) -> int:
@@ -135,8 +192,11 @@ class PointSampler:
         rng = np.random.default_rng([cfg.run.seed, 23, k])
         bs = cfg.stage2.batch_size
         eps = [self._episode(k * bs + i) for i in range(bs)]
-        points = [self.cache.points[e][int(rng.integers(0, self.cache.copies(e)))] for e in eps]
-        batch = _collate(points, [self.motor[e] for e in eps], [self.data.first_target(e) for e in eps])
+        ks = [int(rng.integers(0, self.cache.copies(e))) for e in eps]
+        points = [self.cache.points[e][k] for e, k in zip(eps, ks)]
+        motors = [self.motor[e] if self.cache.motor(e, k) is None else self.normalizer.normalize(self.cache.motor(e, k))
+                  for e, k in zip(eps, ks)]
+        batch = _collate(points, motors, [self.data.first_target(e) for e in eps])
         d = cfg.data
         if d.motor_noise > 0 or d.motor_offset_noise > 0:
             b, t, dim = batch.motor.shape

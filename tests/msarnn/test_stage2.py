@@ -181,3 +181,34 @@ def test_stage2_can_learn_the_base_as_a_velocity_on_a_pose_trained_stage1(data, 
     whole_cfg = replace(staged_config(), data=replace(staged_config().data, base_repr="velocity"))
     whole = train(whole_cfg, data, tmp_path / "v", quiet=True, log=lambda m: None)
     assert ckpt_io.load_checkpoint(whole.checkpoint).normalizer.base_repr == "velocity"
+
+
+def test_a_synthesised_longer_approach_drives_the_extra_distance_first_in_both_base_views():
+    from msarnn.stage2 import approach_frames, extended_approach
+    from robot_hal.odometry import BaseCodec
+
+    world = np.zeros((40, 13))
+    world[:, 0] = np.linspace(0, 1, 40)                              # the arm moves
+    world[5:25, 9] = np.linspace(-0.5, 0.0, 20)                      # the base drives 0.5 m, then stops
+    world[:5, 9], world[25:, 9] = -0.5, 0.0
+    for rep in ("pose", "velocity"):
+        seen = BaseCodec("start", rep).encode_sequence(world)
+        motor, n = extended_approach(seen, rep, 0.3)
+        assert n == int(np.ceil(0.3 / (0.5 / 19))) and motor.shape == (40 + n, 13)
+        x = motor[:, 9] if rep == "pose" else np.cumsum(motor[:, 9])
+        assert x[0] == pytest.approx(0) and x[n] == pytest.approx(0.3, abs=1e-6) and x[-1] == pytest.approx(0.8, abs=1e-5)
+        assert np.all(np.diff(x[:n + 1]) > 0)                          # the prefix drives forward at one speed
+        assert np.all(motor[:n, 0] == seen[0, 0]) and np.allclose(motor[n:, 0], seen[:, 0])   # the arm waits
+    assert extended_approach(np.zeros((10, 13), np.float32), "pose", 0.3) is None
+    frames = approach_frames(torch.rand(2, 3, 16, 32), 4, 0.3, 1.1)
+    assert frames.shape == (4, 2, 3, 16, 32)
+
+
+def test_stage2_trains_on_synthesised_approaches_deterministically(data, tmp_path):
+    cfg = replace(staged_config(), stage2=replace(staged_config().stage2, approach_copies=1, approach_extend=0.3))
+    a = train(cfg, data, tmp_path / "a", quiet=True, log=lambda m: None)
+    b = train(cfg, data, tmp_path / "b", quiet=True, log=lambda m: None)
+    wa, wb = weights(a.checkpoint), weights(b.checkpoint)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    plain = weights(train(staged_config(), data, tmp_path / "p", quiet=True, log=lambda m: None).checkpoint)
+    assert any(not torch.equal(wa[k], plain[k]) for k in wa if k.startswith("hlstm."))
