@@ -101,11 +101,9 @@ class OnlinePolicy:
         motor = np.asarray(obs.motor, dtype=np.float64)
         if motor.shape != (self.config.motor_dim,):
             raise ValueError(f"obs.motor has shape {motor.shape}; the model expects ({self.config.motor_dim},)")
-        if not self._codec.identity:
-            motor = self._codec.encode(motor)
-        return torch.from_numpy(self.normalizer.normalize(motor))[None].to(self.device)
+        return torch.from_numpy(self.normalizer.normalize(self._codec.encode(motor)))[None].to(self.device)
 
     def motor_out(self, normalized: torch.Tensor) -> np.ndarray:
         """(D,) normalized prediction → (D,) float64 target [rad, m] in the world frame."""
         target = np.asarray(self.normalizer.denormalize(normalized.float().cpu().numpy()), dtype=np.float64)
-        return target if self._codec.identity else self._codec.decode(target)
+        return self._codec.decode(target)

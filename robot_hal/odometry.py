@@ -19,15 +19,20 @@ from robot_hal.interface import BASE_X, BASE_Y, BASE_YAW
 BASE_FRAMES = ("world", "start")
 
 
+def into_frame(yaw, dx, dy) -> tuple:
+    """A world-frame vector (dx, dy) expressed in the frame of heading `yaw`: (forward, left)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
 def to_start_frame(motor: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """(..., 13) motor vectors with the base pose in the world frame → the base pose (x, y, yaw)
     relative to `origin` = (x0, y0, yaw0), expressed in the origin's frame (what odometry started
     at the episode's first step reports). Other DoF unchanged."""
     m = np.array(motor, dtype=np.float64, copy=True)
     x0, y0, th0 = (float(v) for v in origin)
-    c, s = np.cos(th0), np.sin(th0)
-    dx, dy = m[..., BASE_X] - x0, m[..., BASE_Y] - y0
-    m[..., BASE_X], m[..., BASE_Y], m[..., BASE_YAW] = c * dx + s * dy, -s * dx + c * dy, m[..., BASE_YAW] - th0
+    fwd, left = into_frame(th0, m[..., BASE_X] - x0, m[..., BASE_Y] - y0)
+    m[..., BASE_X], m[..., BASE_Y], m[..., BASE_YAW] = fwd, left, m[..., BASE_YAW] - th0
     return m
 
 
@@ -52,10 +57,9 @@ def base_step(prev: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """(..., 3) poses (x, y, yaw) → (..., 3) the displacement from `prev` to `pose` in `prev`'s own frame
     (dx forward, dy left, dyaw wrapped to [−π, π)): the same in every world or odometry frame."""
     prev, pose = np.asarray(prev, np.float64), np.asarray(pose, np.float64)
-    c, s = np.cos(prev[..., 2]), np.sin(prev[..., 2])
-    dx, dy = pose[..., 0] - prev[..., 0], pose[..., 1] - prev[..., 1]
+    fwd, left = into_frame(prev[..., 2], pose[..., 0] - prev[..., 0], pose[..., 1] - prev[..., 1])
     dyaw = (pose[..., 2] - prev[..., 2] + np.pi) % (2 * np.pi) - np.pi
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, dyaw], axis=-1)
+    return np.stack([fwd, left, dyaw], axis=-1)
 
 
 def apply_base_step(pose: np.ndarray, step: np.ndarray) -> np.ndarray:
@@ -113,6 +117,8 @@ class BaseCodec:
 
     def decode(self, prediction: np.ndarray) -> np.ndarray:
         """(13,) the model's prediction → (13,) world-frame target (after at least one `encode`)."""
+        if self.identity:
+            return np.array(prediction, dtype=np.float64, copy=True)
         if self.pose is None:
             raise RuntimeError("BaseCodec.decode before any encode: the base pose is unknown")
         t = np.array(prediction, dtype=np.float64, copy=True)
@@ -133,8 +139,8 @@ class BaseCodec:
 def base_twist(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     """(3,) base pose (x, y, yaw) and its rate (ẋ, ẏ, yaẇ) in the odometry (or world) frame → (3,) the twist
     a velocity-commanded base takes: vx forward and vy left in the robot's own frame [m/s], wz [rad/s]."""
-    c, s = np.cos(float(pose[2])), np.sin(float(pose[2]))
-    return np.array([c * velocity[0] + s * velocity[1], -s * velocity[0] + c * velocity[1], velocity[2]], np.float64)
+    vx, vy = into_frame(float(pose[2]), float(velocity[0]), float(velocity[1]))
+    return np.array([vx, vy, velocity[2]], np.float64)
 
 
 def integrate_base_steps(first: np.ndarray, steps: np.ndarray) -> np.ndarray:

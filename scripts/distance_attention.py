@@ -14,12 +14,12 @@ away) and over the 10 steps before the base stops (object near).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from studies.look import PIXELS
+from studies.report import load_episodes
 
 
 def episode_figures(trace: dict) -> dict | None:
@@ -40,7 +40,7 @@ def episode_figures(trace: dict) -> dict | None:
 
 
 def folder_row(folder: Path) -> str:
-    recs = [json.loads(line) for line in (folder / "episodes.jsonl").read_text().splitlines() if line.strip()]
+    recs = load_episodes(folder)
     figs = []
     for r in recs:
         if r.get("trace") and Path(r["trace"]).is_file():

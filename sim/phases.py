@@ -78,8 +78,11 @@ class JointMove(PlannedPhase):
         super().__init__(name)
         self.goal, self.speed, self.min_steps = goal, speed, min_steps
 
+    def clipped_goal(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
+        return np.clip(np.asarray(self.goal(ctx, q), dtype=np.float64), ctx.lower, ctx.upper)
+
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
-        g = np.clip(np.asarray(self.goal(ctx, q), dtype=np.float64), ctx.lower, ctx.upper)
+        g = self.clipped_goal(ctx, q)
         n = steps_for(g - q, ctx.step_rate(self.speed), self.min_steps)
         return joint_path(q, g, n)
 
@@ -94,7 +97,7 @@ class PacedMove(JointMove):
         self.tempo = tempo
 
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
-        g = np.clip(np.asarray(self.goal(ctx, q), dtype=np.float64), ctx.lower, ctx.upper)
+        g = self.clipped_goal(ctx, q)
         rate, tempo = ctx.step_rate(self.speed), self.tempo
         parts = [np.repeat(q[None, :], tempo.pause_before, axis=0)]
         if tempo.pause_during > 0:

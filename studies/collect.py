@@ -390,21 +390,20 @@ def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str
     ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied"), both from a
     generator seeded by (`seed`, `attempt`) of their own (the layout's draws are unchanged)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
-    distance = start_distance + (float(rng.uniform(-start_jitter, start_jitter)) if start_jitter > 0 else 0.0)
-    return round(distance, 4), (draw_tempo(rng) if tempo == "varied" else Tempo())
+    distance = round(start_distance + float(rng.uniform(-start_jitter, start_jitter)), 4) if start_jitter > 0 else start_distance
+    return distance, (draw_tempo(rng) if tempo == "varied" else Tempo())
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
                    start_jitter: float = 0.0) -> Callable[[int], Attempt]:
+    varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
+
     def make_attempt(a: int) -> Attempt:
-        if tempo == "fixed" and start_jitter == 0:  # the collections made before tempo variation, unchanged
-            spec = attempt_spec(task, a, seed, start_distance, *attempt_layout(a, placements, seed))
-            return Attempt(a, spec, EpisodeWriter(str(out), a, seed))
         distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter)
         spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed))
-        meta = {"tempo": pace.to_dict(), "start_distance": distance}
+        meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}
         return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),
-                       policy=PacedExpert(pace) if not pace.fixed else "expert", log=meta)
+                       policy="expert" if pace.fixed else PacedExpert(pace), log=meta)
     return make_attempt
 
 
