@@ -53,8 +53,12 @@ def add_collect(sub) -> None:
     p.add_argument("--tempo", choices=["fixed", "varied"], default="fixed",
                    help="the approach's tempo: fixed (every expert drive alike, default) or varied (a seeded drive "
                         "speed and pauses per demonstration, as a teleoperator's: sim/tempo.py)")
-    p.add_argument("--start-jitter", type=number(0.0, 0.15, " m"), default=0.0,
-                   help="start distance drawn uniformly in --start-distance ± this per demonstration (default 0)")
+    p.add_argument("--start-jitter", type=number(0.0, 0.35, " m"), default=0.0,
+                   help="start distance drawn uniformly in --start-distance ± this per demonstration (default 0; "
+                        "0.15 keeps a 50 cm start; --start-distance 0.6 --start-jitter 0.25 gives drives whose length "
+                        "only the images tell, 100/150 cm still unseen)")
+    p.add_argument("--horizon", type=count(1, 2000), default=150,
+                   help="control steps per episode (default 150; longer drives need more: 250 covers 0.85 m starts)")
     p.set_defaults(func=_cmd_collect)
 
 
@@ -63,7 +67,7 @@ def _cmd_collect(args) -> int:
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
-                      start_jitter=args.start_jitter)
+                      start_jitter=args.start_jitter, horizon=args.horizon)
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

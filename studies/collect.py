@@ -56,8 +56,13 @@ from sim.tempo import Tempo, draw_tempo
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous")
 TEMPOS = ("fixed", "varied")
-#: the largest --start-jitter [m]: the start stays a "50 cm" start (100 and 150 cm never in training data)
-MAX_START_JITTER = 0.15
+#: the largest --start-jitter [m]. With the default 0.5 m start, ±0.15 keeps it a "50 cm" start; wider
+#: ranges (e.g. 0.6 ± 0.25: drives of 0.35-0.85 m) teach a drive whose length only the images tell, and
+#: still keep the 100 and 150 cm distances out of the training data (docs/model.md)
+MAX_START_JITTER = 0.35
+#: a jittered start range stays below this [m]: the 100 and 150 cm distance studies' starts never in training data
+MAX_JITTERED_START = 0.9
+MAX_HORIZON = 2000
 
 
 def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
@@ -279,8 +284,11 @@ def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
 
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
-            placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0) -> dict:
-    """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict."""
+            placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
+            horizon: int = HORIZON) -> dict:
+    """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict.
+    `horizon`: control steps per episode (longer drives need more than the default 150; an attempt
+    the expert does not finish inside it fails and is not kept)."""
     if task not in TASK_REGISTRY:
         raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -289,6 +297,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--workers {workers!r}: allowed an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"--seed {seed!r}: allowed an integer >= 0")
+    if isinstance(horizon, bool) or not isinstance(horizon, int) or not 1 <= horizon <= MAX_HORIZON:
+        raise InputError(f"--horizon {horizon!r}: allowed an integer 1 .. {MAX_HORIZON}")
     try:
         TaskConfig(start_distance=start_distance)
     except (TypeError, ValueError) as e:
@@ -302,6 +312,10 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--tempo {tempo!r}: allowed {list(TEMPOS)}")
     if isinstance(start_jitter, bool) or not isinstance(start_jitter, (int, float)) or not 0 <= start_jitter <= MAX_START_JITTER:
         raise InputError(f"--start-jitter {start_jitter!r}: allowed 0 .. {MAX_START_JITTER} m")
+    if start_jitter > 0 and start_distance + start_jitter >= MAX_JITTERED_START:
+        raise InputError(f"--start-distance {start_distance} + --start-jitter {start_jitter} reaches "
+                         f"{start_distance + start_jitter:.2f} m: allowed a jittered range below {MAX_JITTERED_START} m "
+                         f"(the 100 and 150 cm distance studies' starts stay out of training data)")
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
         TaskConfig(start_distance=start_distance + start_jitter)
@@ -309,7 +323,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--start-distance {start_distance} ± --start-jitter {start_jitter}: {e}") from None
     from studies.provenance import policy_fingerprint
 
-    settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": HORIZON,
+    settings = {"task": task, "seed": seed, "start_distance": start_distance, "horizon": horizon,
                 "placements": placements}
     if tempo != "fixed" or start_jitter > 0:  # keys only when used: older collections' settings stay equal
         settings |= {"tempo": tempo, "start_jitter": float(start_jitter)}
@@ -331,7 +345,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
-    make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter))
+    make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon)
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -395,12 +409,12 @@ def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
-                   start_jitter: float = 0.0) -> Callable[[int], Attempt]:
+                   start_jitter: float = 0.0, horizon: int = HORIZON) -> Callable[[int], Attempt]:
     varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
 
     def make_attempt(a: int) -> Attempt:
         distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter)
-        spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed))
+        spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon)
         meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}
         return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),
                        policy="expert" if pace.fixed else PacedExpert(pace), log=meta)

@@ -48,6 +48,10 @@ def _sweep_file(t: Path, policies: str, scenarios: str = '["' + str(NOMINAL) + '
     return scenario(t / "sweep.toml", f"name = \"s\"\nscenarios = {scenarios}\nepisodes = 1\npolicies = {policies}\n")
 
 
+def _absent(t: Path, name: str) -> None:
+    assert not (t / name).exists(), f"{name} was created despite the bad input"
+
+
 def _kept(*names):
     def check(t: Path) -> None:
         for n in names:
@@ -125,6 +129,12 @@ CASES = [
     Case("collect-start-jitter-range", "`collect --start-jitter 0.5` (the 100 cm starts would be training data)",
          lambda t: ["collect", "--task", "take_kettle", "--start-jitter", "0.5", "--out", t / "d"],
          ("argument --start-jitter", "0.5 is not allowed")),
+    Case("collect-jittered-range-reaches-100cm", "`collect --start-distance 0.7 --start-jitter 0.3` (starts up to 1.0 m)",
+         lambda t: ["collect", "--task", "take_kettle", "--start-distance", "0.7", "--start-jitter", "0.3", "--out", t / "d"],
+         ("--start-jitter 0.3 reaches 1.00 m", "below 0.9 m"), lambda t: _absent(t, "d")),
+    Case("collect-horizon-zero", "`collect --horizon 0`",
+         lambda t: ["collect", "--task", "take_kettle", "--horizon", "0", "--out", t / "d"],
+         ("argument --horizon", "0 is not allowed")),
     Case("collect-tempo-into-fixed-folder", "`collect --tempo varied` into a fixed-tempo collection's folder",
          lambda t: ["collect", "--task", "take_kettle", "--episodes", "1", "--tempo", "varied", "--out", _collect_dir(t, files=1)],
          ("holds a collection made with", "'tempo': 'varied'", "another --out"), _kept("data/episode_000000.npz")),

@@ -81,7 +81,23 @@ def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
     assert ep.motor[-1, 9] == pytest.approx(0.0, abs=0.02)    # drove to the working pose: x = 0
     with pytest.raises(ValueError, match="holds a collection made with"):
         collect("take_kettle", 1, tmp_path, workers=1, seed=5, quiet=True)   # the fixed tempo: another collection
-    with pytest.raises(ValueError, match=r"--start-jitter 0.3: allowed 0 .. 0.15 m"):
-        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.3)
+    with pytest.raises(ValueError, match=r"--start-jitter 0.4: allowed 0 .. 0.35 m"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.4)
+    with pytest.raises(ValueError, match=r"reaches 0.95 m: allowed a jittered range below 0.9 m"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_distance=0.65, start_jitter=0.3)
     with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied'\]"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
+
+
+def test_horizon_is_a_collection_setting(tmp_path):
+    """--horizon: every attempt's episode runs that many steps (longer drives need more), it is one of
+    the collection's settings (a resume with another is refused) and bad values name the allowed range."""
+    from studies.collect import _attempt_maker
+
+    make = _attempt_maker("take_kettle", tmp_path, 3, 0.6, "taught", "varied", 0.25, horizon=250)
+    assert all(make(a).spec.horizon == 250 for a in range(3))
+    assert _attempt_maker("take_kettle", tmp_path, 3, 0.5, "taught")(0).spec.horizon == 150
+    for bad in (0, 2.5, True, 5000):
+        with pytest.raises(ValueError, match=r"--horizon .*: allowed an integer 1 .. 2000"):
+            collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, horizon=bad)
+    assert not (tmp_path / "x").exists()
