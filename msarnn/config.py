@@ -71,6 +71,9 @@ class DataConfig:
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     zoom_out: float = 0.0          # per-sequence zoom-out by a scale drawn from [1-z, 1] (the scene as from further
                                    # away: msarnn.data.zoom_out); stage 2's cached copies never zoom
+    backdrop: float = 0.0          # probability per sequence of one static rectangle of a random colour (20-60 % of
+                                   # each side, the same in both eyes) that covers none of the task keypoints: a
+                                   # backdrop or board the encoder must look past (msarnn.data.paint_backdrop)
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
     base_frame: str = "start"      # base pose as the model sees it: start (odometry: relative to the episode's
@@ -272,6 +275,7 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
         need(0.0 <= getattr(d, k) < 1.0, f"[data] {k} must be in [0, 1), got {getattr(d, k)}")
     need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
     need(0.0 <= d.zoom_out < 1.0, f"[data] zoom_out must be in [0, 1), got {d.zoom_out}")
+    need(0.0 <= d.backdrop <= 1.0, f"[data] backdrop must be a probability in [0, 1], got {d.backdrop}")
     need(d.motor_noise >= 0 and d.motor_offset_noise >= 0,
          f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
     need(d.base_frame in ("world", "start"), f"[data] base_frame {d.base_frame!r} not in ['world', 'start']")

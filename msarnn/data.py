@@ -33,8 +33,8 @@ np.random.default_rng((seed, step)). A resumed run therefore sees exactly the ba
 uninterrupted one would.
 
 Augmentation (training only), drawn once per sequence and applied identically to every time step
-and to both eyes: brightness, contrast, per-channel colour gain, and an integer image shift with
-edge replication. Identical over time because L_p compares P̂_{t+1} (predicted from the images at
+and to both eyes: brightness, contrast, per-channel colour gain, an integer image shift with
+edge replication, a zoom-out and a backdrop rectangle of a random colour that covers no task keypoint. Identical over time because L_p compares P̂_{t+1} (predicted from the images at
 t) with the points extracted at t+1: a change of photometry or shift between t and t+1 would be
 an unpredictable jump of the target. Identical across eyes because the stereo disparity between
 the left and right points is what carries depth.
@@ -254,7 +254,42 @@ def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
     if aug.zoom_out > 0:  # drawn last: the draws above are those of configs without it
         scale = float(rng.uniform(1.0 - aug.zoom_out, 1.0))
         frames, keypoints = zoom_out(frames, scale, keypoints)
+    if aug.backdrop > 0 and rng.uniform() < aug.backdrop:  # drawn after the zoom, for the same reason
+        frames = paint_backdrop(frames, rng, keypoints)
     return frames, keypoints
+
+
+BACKDROP_SIDES = (0.2, 0.6)  # the rectangle's sides as fractions of the image's
+BACKDROP_MARGIN = 0.06       # and its distance from every task keypoint (fraction of the image side)
+BACKDROP_TRIES = 20
+
+
+def paint_backdrop(frames: torch.Tensor, rng: np.random.Generator, keypoints: np.ndarray | None = None) -> torch.Tensor:
+    """frames (T, 2, 3, H, W) float [0, 1] with one rectangle of a uniform random colour painted at the same
+    image place in every frame and both eyes (a far board has almost no disparity), its sides drawn in
+    BACKDROP_SIDES of the image's. With keypoints (T, 2, K, 2) (row, col) in [0, 1] it is placed where it
+    covers none of them (± BACKDROP_MARGIN) in any frame; when no such place is found in BACKDROP_TRIES
+    draws the frames are returned unchanged. A sequence-constant patch because L_p predicts the next
+    frame's points: a patch that jumped between steps would be an unpredictable change of the target."""
+    t, e, c, h, w = frames.shape
+    kp = None
+    if keypoints is not None:
+        kp = keypoints.reshape(-1, 2)
+        kp = kp[np.isfinite(kp).all(axis=1)]
+    for _ in range(BACKDROP_TRIES):
+        fh, fw = rng.uniform(*BACKDROP_SIDES, size=2)
+        top, left = rng.uniform(0.0, 1.0 - fh), rng.uniform(0.0, 1.0 - fw)
+        colour = rng.uniform(0.0, 1.0, size=3)
+        m = BACKDROP_MARGIN
+        if kp is not None and len(kp) and np.any((kp[:, 0] > top - m) & (kp[:, 0] < top + fh + m)
+                                                  & (kp[:, 1] > left - m) & (kp[:, 1] < left + fw + m)):
+            continue
+        r0, r1 = int(round(top * h)), max(int(round(top * h)) + 1, int(round((top + fh) * h)))
+        c0, c1 = int(round(left * w)), max(int(round(left * w)) + 1, int(round((left + fw) * w)))
+        out = frames.clone()
+        out[..., r0:r1, c0:c1] = torch.as_tensor(colour, dtype=frames.dtype).reshape(3, 1, 1)
+        return out
+    return frames
 
 
 def zoom_out(frames: torch.Tensor, scale: float, keypoints: np.ndarray | None = None

@@ -116,7 +116,8 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
         for k in range(1 + (cfg.stage2.copies if e in train else 0)):
             f = frames.float().div_(255.0)
             if k > 0:
-                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), no_zoom)
+                kp = None if data.keypoints is None else data.keypoints[e]  # a backdrop covers none of them
+                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), no_zoom, kp)
             pts = []
             for s in range(0, f.shape[0], chunk):
                 part = f[s:s + chunk].to(device)

@@ -279,3 +279,42 @@ def test_zoom_out_shrinks_the_scene_about_the_centre_and_the_keypoints_follow():
     again = _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2, zoom_out=0.5))[0]
     assert torch.equal(zoomed, again) and not torch.equal(plain, zoomed)
     assert torch.equal(plain, _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2))[0])
+
+
+def test_backdrop_paints_one_static_rectangle_that_covers_no_keypoint():
+    """[data] backdrop: one random-colour rectangle, the same in every frame and both eyes, never over a
+    task keypoint in any frame; seeded; a config without it draws exactly as before."""
+    from msarnn.config import DataConfig
+    from msarnn.data import _augment, paint_backdrop
+
+    f = torch.full((4, 2, 3, 32, 64), 0.5)
+    kp = np.zeros((4, 2, 2, 2), np.float32)
+    kp[:, :, 0] = (0.3, 0.3)
+    kp[:, :, 1] = np.linspace(0.6, 0.8, 4)[:, None, None] * np.array([1.0, 1.0])   # a keypoint that moves
+    painted = 0
+    for seed in range(30):
+        out = paint_backdrop(f, np.random.default_rng(seed), kp)
+        changed = (out != f).any(dim=2)                                  # (T, 2, H, W)
+        if not changed.any():
+            continue
+        painted += 1
+        assert torch.equal(changed[0, 0], changed[-1, 1])               # static, both eyes alike
+        rows, cols = np.where(changed[0, 0].numpy())
+        assert 0.15 <= (np.ptp(rows) + 1) / 32 <= 0.65 and 0.15 <= (np.ptp(cols) + 1) / 64 <= 0.65
+        for r, c in kp.reshape(-1, 2):                                   # no keypoint under it
+            assert not changed[0, 0, int(round(r * 31)), int(round(c * 63))]
+    assert painted >= 25
+    assert torch.equal(paint_backdrop(f, np.random.default_rng(3), kp), paint_backdrop(f, np.random.default_rng(3), kp))
+    covered = np.zeros((1, 2, 64, 2), np.float32)                       # keypoints everywhere: no place for it
+    covered[0, :, :, 0], covered[0, :, :, 1] = np.linspace(0, 1, 8).repeat(8)[None], np.tile(np.linspace(0, 1, 8), 8)[None]
+    assert torch.equal(paint_backdrop(f[:1], np.random.default_rng(0), covered), f[:1])
+    plain = _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2))[0]
+    assert torch.equal(plain, _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2, backdrop=0.0))[0])
+    assert not torch.equal(plain, _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2, backdrop=1.0), kp)[0])
+
+
+def test_backdrop_probability_is_validated():
+    from msarnn.config import ConfigError, DataConfig, TrainConfig, validate
+
+    with pytest.raises(ConfigError, match=r"\[data\] backdrop must be a probability in \[0, 1\], got 1.5"):
+        validate(TrainConfig(data=DataConfig(backdrop=1.5)))
