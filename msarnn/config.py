@@ -145,6 +145,23 @@ class StageTwoConfig:
 
 
 @dataclass(frozen=True)
+class StageThreeConfig:
+    """Stage 3 (issue 20; off by default): after stage 2, the whole model — encoder unfrozen — fine-tuned on
+    whole episodes (window 0, full BPTT) or windows, with stage 1's loss (keypoint term included) at α
+    fixed to stage 1's last value, stage 1's augmentation and motor-input noise, and its own small
+    learning rate. Numbered after stage 2's updates. Shipped only where closed-loop validation says so."""
+
+    steps: int = 0                 # updates of stage 3; 0 = none (the model is stage 2's)
+    batch_size: int = 4            # sequences per update
+    window: int = 0                # 0: whole episodes; > 0: random windows of this length
+    lr: float = 1e-4               # Adam peak learning rate (warm-up, then cosine to lr_min_ratio·lr)
+    lr_min_ratio: float = 0.1
+    warmup_steps: int = 20
+    checkpoint_every: int = 100
+    val_every: int = 100
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     recipe: str = "paper"
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -152,6 +169,7 @@ class TrainConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
     run: RunConfig = field(default_factory=RunConfig)
     stage2: StageTwoConfig = field(default_factory=StageTwoConfig)
+    stage3: StageThreeConfig = field(default_factory=StageThreeConfig)
 
 
 def paper_recipe() -> TrainConfig:
@@ -221,7 +239,7 @@ def _update_section(section, values: dict, where: str):
     return typed_toml.from_table(type(section), values, where, ConfigError, base=section)
 
 
-SECTIONS = ("model", "data", "optim", "run", "stage2")
+SECTIONS = ("model", "data", "optim", "run", "stage2", "stage3")
 
 
 def apply_dict(cfg: TrainConfig, values: dict, source: str = "<dict>") -> TrainConfig:
@@ -310,6 +328,16 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(s2.approach_copies >= 0, f"[stage2] approach_copies must be ≥ 0, got {s2.approach_copies}")
     need(0.0 <= s2.approach_extend <= 2.0, f"[stage2] approach_extend must be in [0, 2] m, got {s2.approach_extend}")
     need(s2.approach_depth > 0, f"[stage2] approach_depth must be > 0 m, got {s2.approach_depth}")
+    s3 = cfg.stage3
+    need(s3.steps >= 0, f"[stage3] steps must be ≥ 0 (0 = no stage 3), got {s3.steps}")
+    need(s3.steps == 0 or s2.steps >= 1, "[stage3] steps > 0 needs [stage2] steps ≥ 1 (stage 3 fine-tunes stage 2's model)")
+    need(s3.batch_size >= 1, f"[stage3] batch_size must be ≥ 1, got {s3.batch_size}")
+    need(s3.window == 0 or s3.window >= 3, f"[stage3] window must be 0 (whole episodes) or ≥ 3, got {s3.window}")
+    need(s3.lr > 0 and math.isfinite(s3.lr), f"[stage3] lr must be a finite number > 0, got {s3.lr}")
+    need(0 <= s3.lr_min_ratio <= 1, f"[stage3] lr_min_ratio must be in [0, 1], got {s3.lr_min_ratio}")
+    need(s3.warmup_steps >= 0, f"[stage3] warmup_steps must be ≥ 0, got {s3.warmup_steps}")
+    for k in ("checkpoint_every", "val_every"):
+        need(getattr(s3, k) >= 1, f"[stage3] {k} must be ≥ 1, got {getattr(s3, k)}")
     need(s2.approach_copies == 0 or (s2.approach_extend > 0 and m.motor_dim == 13),
          "[stage2] approach_copies > 0 needs approach_extend > 0 and model.motor_dim = 13")
     for k in ("checkpoint_every", "val_every"):
@@ -325,7 +353,8 @@ SIZE_LIMITS = {"model.image_height": 2048, "model.image_width": 2048, "model.num
                "model.chunk_horizon": 1000,
                "data.window": 1_000_000, "data.shift_px": 4096, "optim.batch_size": 65536,
                "optim.steps": 10**9, "run.threads": 4096, "stage2.steps": 10**9, "stage2.batch_size": 65536,
-               "stage2.copies": 64, "stage2.approach_copies": 64}
+               "stage2.copies": 64, "stage2.approach_copies": 64, "stage3.steps": 10**9, "stage3.batch_size": 65536,
+               "stage3.window": 1_000_000}
 
 
 def _check_sizes(cfg: TrainConfig, need) -> None:

@@ -35,10 +35,12 @@ def set_threads(threads: int | None) -> None:
 def train_bf16(meta: dict) -> bool:
     """Whether the encoder should run under bf16 autocast to see what training saw: for a stage-2
     checkpoint (msarnn.stage2) the precision its points were cached in (stage2.points_bf16), else
-    whether the CNN stages trained under bf16 autocast (run.bf16)."""
+    (stage 1, and stage 3, which trains the encoder again) whether the CNN stages trained under bf16
+    autocast (run.bf16)."""
     cfg = meta.get("train_config") or {}
     stage2 = cfg.get("stage2") or {}
-    if stage2.get("steps", 0) > 0 and int(meta.get("step", 0)) > int((cfg.get("optim") or {}).get("steps", 0)):
+    s1, step = int((cfg.get("optim") or {}).get("steps", 0)), int(meta.get("step", 0))
+    if stage2.get("steps", 0) > 0 and s1 < step <= s1 + int(stage2.get("steps", 0)):
         return bool(stage2.get("points_bf16", False))
     return bool((cfg.get("run") or {}).get("bf16", False))
 

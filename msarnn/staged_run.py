@@ -56,7 +56,7 @@ def seed_config_from_stage1(cfg: TrainConfig, stage1: str | Path) -> TrainConfig
         raise ckpt_io.CheckpointError(f"--stage1 {stage1}: not an MSARNN training checkpoint (variant "
                                       f"{ck.meta.get('variant')!r}, train_config {'present' if ck.meta.get('train_config') else 'missing'})")
     saved = train_config_from_dict(ck.meta["train_config"], str(ck.path))
-    return validate(replace(saved, stage2=cfg.stage2, data=replace(saved.data, base_repr=cfg.data.base_repr), run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
+    return validate(replace(saved, stage2=cfg.stage2, stage3=cfg.stage3, data=replace(saved.data, base_repr=cfg.data.base_repr), run=replace(saved.run, keep_checkpoints=cfg.run.keep_checkpoints,
                                                                    threads=cfg.run.threads, device=cfg.run.device)))
 
 

@@ -58,7 +58,8 @@ from dataio.progress import log_above, progress
 # Fields that may differ between the run that wrote a checkpoint and the one resuming it.
 RESUMABLE_CHANGES = {"optim.steps", "run.device", "run.threads", "run.log_every", "run.val_every",
                      "run.checkpoint_every", "run.keep_checkpoints", "run.compile", "stage2.steps",
-                     "stage2.checkpoint_every", "stage2.val_every"}
+                     "stage2.checkpoint_every", "stage2.val_every", "stage3.steps", "stage3.checkpoint_every",
+                     "stage3.val_every"}
 
 StepCallback = Callable[[int, dict], None]
 
@@ -85,6 +86,15 @@ def lr_at(step: int, cfg: TrainConfig) -> float:
     span = max(1, o.steps - o.warmup_steps)
     frac = min(1.0, (step - o.warmup_steps) / span)
     return o.lr * (o.lr_min_ratio + (1 - o.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+
+
+def lr3_at(k: int, cfg: TrainConfig) -> float:
+    """Stage 3's learning rate at its update k (0-based): linear warm-up, then cosine to lr_min_ratio·lr."""
+    s = cfg.stage3
+    if s.warmup_steps and k < s.warmup_steps:
+        return s.lr * (k + 1) / s.warmup_steps
+    frac = min(1.0, (k - s.warmup_steps) / max(1, s.steps - s.warmup_steps))
+    return s.lr * (s.lr_min_ratio + (1 - s.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
 
 
 def build_model(cfg: TrainConfig) -> MSARNN:
@@ -116,13 +126,13 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device,
     return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
 
 
-def _config_diff(a: TrainConfig, b: TrainConfig, stage2_started: bool = True) -> list[str]:
+def _config_diff(a: TrainConfig, b: TrainConfig, stage2_started: bool = True, stage3_started: bool = True) -> list[str]:
     """What differs between the saved config `a` and the asked-for `b`, beyond RESUMABLE_CHANGES (and,
-    before stage 2 has begun, beyond the stage2 section: it may still be chosen)."""
+    before stage 2 / stage 3 has begun, beyond the stage2 / stage3 section: it may still be chosen)."""
     da, db = config_to_dict(a), config_to_dict(b)
     out = []
     for sec in SECTIONS:
-        if sec == "stage2" and not stage2_started:
+        if (sec == "stage2" and not stage2_started) or (sec == "stage3" and not stage3_started):
             continue
         for k in da[sec]:
             if da[sec][k] != db[sec][k] and f"{sec}.{k}" not in RESUMABLE_CHANGES:
@@ -130,11 +140,14 @@ def _config_diff(a: TrainConfig, b: TrainConfig, stage2_started: bool = True) ->
     return out
 
 
-def train_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch, step: int, cfg: TrainConfig) -> dict:
+def train_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch, step: int, cfg: TrainConfig,
+               lr: float | None = None, alpha: float | None = None) -> dict:
     """One optimizer step at `step` (0-based) over one batch of B sequences: the learning-rate schedule
     (lr_at), the loss with its α ramp (msarnn.loss), backward, gradient clipping, Adam. Shared by train()
-    and benchmarks/bench_train.py. Returns the step's metrics; FloatingPointError on a non-finite loss."""
-    lr, alpha = lr_at(step, cfg), alpha_at(step, cfg.optim)
+    and benchmarks/bench_train.py. `lr` / `alpha` given: those instead of the schedules (stage 3).
+    Returns the step's metrics; FloatingPointError on a non-finite loss."""
+    lr = lr_at(step, cfg) if lr is None else lr
+    alpha = alpha_at(step, cfg.optim) if alpha is None else alpha
     for group in optimizer.param_groups:
         group["lr"] = lr
     out, _ = model(batch.left, batch.right, batch.motor_in)  # motor_in: R_t (+ input noise)
@@ -168,7 +181,8 @@ def _restore(cfg: TrainConfig, run_dir: Path, resume: str):
     restored = ckpt_io.load_checkpoint(existing[-1]) if existing and resume != "never" else None
     if restored is not None:
         saved = train_config_from_dict(restored.meta["train_config"], str(restored.path))
-        diffs = _config_diff(saved, cfg, stage2_started=restored.step > saved.optim.steps)
+        diffs = _config_diff(saved, cfg, stage2_started=restored.step > saved.optim.steps,
+                             stage3_started=restored.step > saved.optim.steps + saved.stage2.steps)
         if diffs:
             raise ConfigError(f"{run_dir}: cannot resume with a different config ({'; '.join(diffs)}); "
                               f"use another --out or the saved {run_dir / 'config.toml'}")
@@ -286,11 +300,14 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         f"{sum(data.images[i].shape[0] for i in train_idx)} training steps of data; loading took {time.perf_counter() - t0:.1f} s")
     model, optimizer, start = _model_and_optimizer(cfg, device, restored, log)
     n_params = sum(p.numel() for p in model.parameters())
-    s1, total = cfg.optim.steps, cfg.optim.steps + cfg.stage2.steps
+    s1 = cfg.optim.steps
+    s2end = s1 + cfg.stage2.steps
+    total = s2end + cfg.stage3.steps
     log(f"model {cfg.model.variant}: {n_params} parameters, input {cfg.model.image_height}×{cfg.model.image_width}, "
         f"N={cfg.model.num_points}; recipe {cfg.recipe}; stage 1: {s1} steps of batch {cfg.optim.batch_size} "
         f"(≈{sampler.epochs(s1):.0f} epochs)"
-        + (f"; stage 2: {cfg.stage2.steps} updates of {cfg.stage2.batch_size} whole episodes" if cfg.stage2.steps else ""))
+        + (f"; stage 2: {cfg.stage2.steps} updates of {cfg.stage2.batch_size} whole episodes" if cfg.stage2.steps else "")
+        + (f"; stage 3: {cfg.stage3.steps} updates of the whole model" if cfg.stage3.steps else ""))
     data_info = {"dir": str(data_dir), "task": dataset_task(data_dir), "control_rate_hz": dataset_control_rate(data_dir),
                  "train_episodes": [data.names[i] for i in train_idx],
                  "val_episodes": [data.names[i] for i in val_idx], "fingerprint": data_fp}
@@ -318,7 +335,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                 optimizer=opt, metrics={"train": train_metrics, "val": val_metrics, "stage": stage},
                                 data=data_info)
-        ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=(s1,) if cfg.stage2.steps else ())
+        ends = (s1,) if cfg.stage2.steps else ()
+        ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=ends + ((s2end,) if cfg.stage3.steps else ()))
 
     # ---- stage 1: the whole model
     pace = _Pace()
@@ -346,7 +364,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             on_step(done, train_metrics)
 
     # ---- stage 2: the hierarchical LSTM alone, on cached points of whole episodes (msarnn.stage2)
-    if total > max(start, s1):
+    if s2end > max(start, s1):
         t_cache = time.perf_counter()
         cache = cache_points(model, data, train_idx, val_idx, cfg)
         log(f"stage 2: cached the frozen encoder's points of {len(cache.points)} episodes "
@@ -375,6 +393,44 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             if last:
                 stages.record(2, steps=cfg.stage2.steps, wall_s=pace.total(), updates_this_session=pace.count,
                               val=val_metrics, cache_s=round(time.perf_counter() - t_cache - pace.total(), 1))
+            stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
+            if on_step is not None:
+                on_step(done, train_metrics)
+
+    # ---- stage 3: the whole model again, fine-tuned on whole episodes at a small learning rate
+    if total > max(start, s2end):
+        model.train()
+        model.set_bf16(cfg.run.bf16)  # the encoder trains again, in stage 1's precision (cache_points set stage 2's)
+        optimizer3 = torch.optim.Adam(model.parameters(), lr=cfg.stage3.lr, weight_decay=cfg.optim.weight_decay)
+        k0 = max(start, s2end) - s2end
+        if restored is not None and restored.step > s2end:
+            ckpt_io.load_optimizer_state(restored.path, optimizer3)
+        sampler3 = SequenceSampler(data, train_idx, normalizer, cfg.stage3.batch_size, cfg.stage3.window, cfg.data,
+                                   cfg.run.seed)
+        alpha3 = alpha_at(s1 - 1, cfg.optim)  # stage 1's last α
+        log(f"stage 3: updates {k0 + 1}..{cfg.stage3.steps} of the whole model on "
+            f"{'whole episodes' if cfg.stage3.window == 0 else f'{cfg.stage3.window}-step windows'}, "
+            f"batch {cfg.stage3.batch_size}, lr {cfg.stage3.lr:g}")
+        pace = _Pace()
+        for k in range(k0, cfg.stage3.steps):
+            done, last = s2end + k + 1, k + 1 == cfg.stage3.steps
+            train_metrics = train_step(model, optimizer3, sampler3.batch(done - 1).to(device), done - 1, cfg,
+                                       lr=lr3_at(k, cfg), alpha=alpha3)
+            pace.step()
+            if done % cfg.run.log_every == 0 or last:
+                log_train(done, train_metrics, pace, "stage 3 ")
+            bar.update(1)
+            if val_idx and ((k + 1) % cfg.stage3.val_every == 0 or last):
+                val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
+                                       alpha3, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
+                                       cfg.optim.chunk_weight)
+                log_val(done, val_metrics, alpha3, train_metrics["lr"], pace)
+            if (k + 1) % cfg.stage3.checkpoint_every == 0 or last or stop.requested:
+                save(done, optimizer3, 3)
+                last_saved = done
+            if last:
+                stages.record(3, steps=cfg.stage3.steps, wall_s=pace.total(), updates_this_session=pace.count,
+                              val=val_metrics)
             stop.stop_if_requested(f"stopped after step {done}; saved {ckpt_io.step_dir(run_dir, done)}")
             if on_step is not None:
                 on_step(done, train_metrics)

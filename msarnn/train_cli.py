@@ -48,6 +48,9 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--base-repr", choices=["pose", "velocity"],
                    help="the base x, y, yaw as a pose or a per-step velocity (data.base_repr; docs/model.md)")
     p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
+    p.add_argument("--stage3-steps", type=int, metavar="N",
+                   help="updates of stage 3, the whole model fine-tuned after stage 2 (0: none, the default; "
+                        "a finished staged run resumed with N > 0 continues into it)")
     p.add_argument("--stage1", metavar="CKPT",
                    help="start a fresh RUN at stage 2 from this finished stage-1 checkpoint (its config and split; "
                         "the [stage2] section from --recipe/--config)")
@@ -62,7 +65,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
 def config_from_args(args) -> TrainConfig:
     overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
                  "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads,
-                 "stage2.steps": getattr(args, "stage2_steps", None), "data.base_repr": getattr(args, "base_repr", None)}
+                 "stage2.steps": getattr(args, "stage2_steps", None),
+                 "stage3.steps": getattr(args, "stage3_steps", None), "data.base_repr": getattr(args, "base_repr", None)}
     existing = ckpt_io.step_checkpoints(args.out)
     if existing and args.config is None and args.recipe is None:
         # Resuming without a config: continue the saved one, applying only what was given explicitly.
