@@ -234,13 +234,18 @@ def stage2_optimizer(model: MSARNN, cfg: TrainConfig) -> torch.optim.Optimizer:
     return torch.optim.Adam(stage2_parameters(model), lr=s.lr, weight_decay=s.weight_decay)
 
 
+def warmup_cosine(k: int, steps: int, lr: float, warmup_steps: int, lr_min_ratio: float) -> float:
+    """The learning rate at update k (0-based) of `steps`: linear warm-up, then cosine to lr_min_ratio·lr."""
+    if warmup_steps and k < warmup_steps:
+        return lr * (k + 1) / warmup_steps
+    frac = min(1.0, (k - warmup_steps) / max(1, steps - warmup_steps))
+    return lr * (lr_min_ratio + (1 - lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+
+
 def lr2_at(k: int, cfg: TrainConfig) -> float:
-    """Stage 2's learning rate at its update k (0-based): linear warm-up, then cosine to lr_min_ratio·lr."""
+    """Stage 2's learning rate at its update k (0-based)."""
     s = cfg.stage2
-    if s.warmup_steps and k < s.warmup_steps:
-        return s.lr * (k + 1) / s.warmup_steps
-    frac = min(1.0, (k - s.warmup_steps) / max(1, s.steps - s.warmup_steps))
-    return s.lr * (s.lr_min_ratio + (1 - s.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+    return warmup_cosine(k, s.steps, s.lr, s.warmup_steps, s.lr_min_ratio)
 
 
 def stage2_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch: PointBatch, k: int, cfg: TrainConfig) -> dict:

@@ -51,7 +51,7 @@ from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
-from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
+from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step, warmup_cosine
 from msarnn.staged_run import StagesLog, seed_run_from_stage1
 from dataio.progress import log_above, progress
 
@@ -89,12 +89,9 @@ def lr_at(step: int, cfg: TrainConfig) -> float:
 
 
 def lr3_at(k: int, cfg: TrainConfig) -> float:
-    """Stage 3's learning rate at its update k (0-based): linear warm-up, then cosine to lr_min_ratio·lr."""
+    """Stage 3's learning rate at its update k (0-based)."""
     s = cfg.stage3
-    if s.warmup_steps and k < s.warmup_steps:
-        return s.lr * (k + 1) / s.warmup_steps
-    frac = min(1.0, (k - s.warmup_steps) / max(1, s.steps - s.warmup_steps))
-    return s.lr * (s.lr_min_ratio + (1 - s.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+    return warmup_cosine(k, s.steps, s.lr, s.warmup_steps, s.lr_min_ratio)
 
 
 def build_model(cfg: TrainConfig) -> MSARNN:
