@@ -40,6 +40,7 @@ import torch
 
 from msarnn.config import TrainConfig
 from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, zoom_out
+from msarnn.schedules import warmup_cosine
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
 
@@ -232,14 +233,6 @@ def stage2_parameters(model: MSARNN) -> list[torch.nn.Parameter]:
 def stage2_optimizer(model: MSARNN, cfg: TrainConfig) -> torch.optim.Optimizer:
     s = cfg.stage2
     return torch.optim.Adam(stage2_parameters(model), lr=s.lr, weight_decay=s.weight_decay)
-
-
-def warmup_cosine(k: int, steps: int, lr: float, warmup_steps: int, lr_min_ratio: float) -> float:
-    """The learning rate at update k (0-based) of `steps`: linear warm-up, then cosine to lr_min_ratio·lr."""
-    if warmup_steps and k < warmup_steps:
-        return lr * (k + 1) / warmup_steps
-    frac = min(1.0, (k - warmup_steps) / max(1, steps - warmup_steps))
-    return lr * (lr_min_ratio + (1 - lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
 
 
 def lr2_at(k: int, cfg: TrainConfig) -> float:

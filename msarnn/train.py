@@ -51,7 +51,8 @@ from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
-from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step, warmup_cosine
+from msarnn.schedules import warmup_cosine
+from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
 from msarnn.staged_run import StagesLog, seed_run_from_stage1
 from dataio.progress import log_above, progress
 
@@ -79,13 +80,9 @@ def lr_at(step: int, cfg: TrainConfig) -> float:
     """Learning rate for `step`: linear warm-up, then constant or cosine decay to lr_min_ratio·lr.
     Reads only cfg.optim (lr, warmup_steps, lr_schedule, lr_min_ratio, steps): the baselines' trainer uses it too."""
     o = cfg.optim
-    if o.warmup_steps and step < o.warmup_steps:
-        return o.lr * (step + 1) / o.warmup_steps
-    if o.lr_schedule == "constant":
+    if o.lr_schedule == "constant" and not (o.warmup_steps and step < o.warmup_steps):
         return o.lr
-    span = max(1, o.steps - o.warmup_steps)
-    frac = min(1.0, (step - o.warmup_steps) / span)
-    return o.lr * (o.lr_min_ratio + (1 - o.lr_min_ratio) * 0.5 * (1 + math.cos(math.pi * frac)))
+    return warmup_cosine(step, o.steps, o.lr, o.warmup_steps, o.lr_min_ratio)
 
 
 def lr3_at(k: int, cfg: TrainConfig) -> float:
@@ -328,12 +325,18 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         log(f"  val @ {done}: loss {metrics['loss']:.4g} motor MSE {metrics['motor']:.4g} L_p {metrics['points']:.3g}")
         losses.plot()
 
+    def validate_whole(alpha: float) -> dict:
+        """Stage 1's loss terms over the whole validation episodes (stages 1 and 3: images through the encoder)."""
+        return evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size), alpha,
+                        cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight, cfg.optim.chunk_weight)
+
+    stage_ends = tuple(end for end, follows in ((s1, cfg.stage2.steps), (s2end, cfg.stage3.steps)) if follows)
+
     def save(done: int, opt, stage: int) -> None:
         ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                 optimizer=opt, metrics={"train": train_metrics, "val": val_metrics, "stage": stage},
                                 data=data_info)
-        ends = (s1,) if cfg.stage2.steps else ()
-        ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=ends + ((s2end,) if cfg.stage3.steps else ()))
+        ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=stage_ends)  # a stage's last survives
 
     # ---- stage 1: the whole model
     pace = _Pace()
@@ -347,9 +350,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
             log_train(done, train_metrics, pace, "")
         bar.update(1)
         if val_idx and (done % cfg.run.val_every == 0 or last):
-            val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
-                                   train_metrics["alpha"], cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
-                                   cfg.optim.chunk_weight)
+            val_metrics = validate_whole(train_metrics["alpha"])
             log_val(done, val_metrics, train_metrics["alpha"], train_metrics["lr"], pace)
         if done % cfg.run.checkpoint_every == 0 or last or stop.requested:
             save(done, optimizer, 1)
@@ -418,9 +419,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
                 log_train(done, train_metrics, pace, "stage 3 ")
             bar.update(1)
             if val_idx and ((k + 1) % cfg.stage3.val_every == 0 or last):
-                val_metrics = evaluate(model, full_sequences(data, val_idx, normalizer, cfg.optim.batch_size),
-                                       alpha3, cfg.optim.smooth_weight, device, cfg.optim.keypoint_weight,
-                                       cfg.optim.chunk_weight)
+                val_metrics = validate_whole(alpha3)
                 log_val(done, val_metrics, alpha3, train_metrics["lr"], pace)
             if (k + 1) % cfg.stage3.checkpoint_every == 0 or last or stop.requested:
                 save(done, optimizer3, 3)
