@@ -3,6 +3,7 @@ plan with (timing, poses, IK: `ExpertContext`) is sim/experts.py, whose docstrin
 
     JointMove / GripperMove / CartesianMove / Hold / WaitUntil      the phases; any `Phase` subclass works
     PacedMove(move, tempo)                 a JointMove at a demonstration's tempo (sim.tempo)
+    CruiseMove(move, tempo)                the same goal, the base cruising at tempo.cruise_speed (sim.tempo)
     stretch_to_fit(ctx, q, n, path_of)     plan n steps, stretch n until no step passes the step limit
     top_down_grasp(candidates, ...)        drive → approach → descend → close → grip → lift, shared by tasks
 """
@@ -14,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from robot_hal.interface import BASE_Y, FINGERS, MOTOR_DOF, Observation
+from robot_hal.interface import BASE_POSE, BASE_X, BASE_Y, BASE_YAW, FINGERS, MOTOR_DOF, Observation
 from robot_hal.loop import PolicyAction
 from sim.experts import (FINGER_OPEN, DEFAULT_SPEED, WAYPOINT_IK, WAYPOINT_REFINE, ExpertContext, joint_path,
                          min_jerk_fractions, steps_for, translated, with_base, with_fingers)
@@ -108,6 +109,67 @@ class PacedMove(JointMove):
         else:
             parts.append(joint_path(q, g, steps_for(g - q, rate, self.min_steps)))
         return np.concatenate(parts, axis=0)
+
+
+def cruise_fractions(steps: int, ramp: int) -> np.ndarray:
+    """(steps,) the fraction of a cruise done after each of `steps` control steps (the last = 1): the
+    speed rises over `ramp` steps as sin², holds, and falls as it rose (a drive shorter than two ramps
+    never reaches full speed). Every step moves forward; speed and acceleration are zero at rest."""
+    if steps < 1 or ramp < 1:
+        raise ValueError(f"cruise_fractions: steps and ramp must be >= 1, got {steps}, {ramp}")
+    k = np.arange(steps, dtype=np.float64) + 0.5
+    w = np.minimum(1.0, np.minimum(np.sin(0.5 * np.pi * np.minimum(k / ramp, 1.0)) ** 2,
+                                   np.sin(0.5 * np.pi * np.minimum((steps - k) / ramp, 1.0)) ** 2))
+    s = np.cumsum(w)
+    return s / s[-1]
+
+
+class CruiseMove(JointMove):
+    """The drive `move` as a teleoperator drives (sim.tempo, "cruise"): the same goal; the base goes
+    there in a straight line, accelerating over `ramp` steps to `tempo.cruise_speed` m/s, cruising,
+    braking over `ramp` steps — so its duration grows with the distance — with `pause_before` steps at
+    rest first and, if `pause_during`, a stop of that many steps after the fraction `pause_at` of the
+    way (two cruises that meet at rest). Arm, fingers and lift make the move's min-jerk move to their
+    goal from the moment the robot sets off (at the move's speed × `speed_scale`) and then hold; the
+    base holds once it has arrived. Yaw is counted in metres at the ratio of the two speed limits."""
+
+    def __init__(self, move: JointMove, tempo, ramp: int | None = None) -> None:
+        from sim.tempo import CRUISE_RAMP_STEPS
+        if not tempo.cruise:
+            raise ValueError(f"CruiseMove needs a cruise tempo (cruise_speed > 0), got {tempo.to_dict()}")
+        super().__init__(move.name, move.goal, move.speed * tempo.speed_scale, move.min_steps)
+        self.tempo, self.ramp = tempo, int(CRUISE_RAMP_STEPS if ramp is None else ramp)
+
+    def _cruise(self, ctx: ExpertContext, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(n, 3) base poses of one cruise from a to b (excluded, included); (0, 3) when a == b."""
+        per_step = self.tempo.cruise_speed * float(ctx.dt)
+        yaw_scale = float(ctx.max_step[BASE_X]) / max(float(ctx.max_step[BASE_YAW]), 1e-12)
+        length = max(math.hypot(b[0] - a[0], b[1] - a[1]), abs(b[2] - a[2]) * yaw_scale)
+        if length < 1e-9:
+            return np.zeros((0, 3))
+        n = int(math.ceil(length / per_step - 1e-9)) + self.ramp
+        return a[None, :] + cruise_fractions(n, self.ramp)[:, None] * (b - a)[None, :]
+
+    def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
+        g, tempo = self.clipped_goal(ctx, q), self.tempo
+        a, b = q[BASE_POSE], g[BASE_POSE]
+        if tempo.pause_during > 0:
+            mid = a + tempo.pause_at * (b - a)
+            first = self._cruise(ctx, a, mid)
+            base = np.vstack([first, np.repeat((first[-1] if len(first) else a)[None, :], tempo.pause_during, axis=0),
+                              self._cruise(ctx, mid, b)])
+        else:
+            base = self._cruise(ctx, a, b)
+        rest = np.ones(MOTOR_DOF, dtype=bool)
+        rest[BASE_POSE] = False
+        arm = joint_path(q[rest], g[rest], steps_for(g[rest] - q[rest], ctx.step_rate(self.speed)[rest], self.min_steps))
+        n = max(len(base), len(arm))
+        path = np.repeat(g[None, :], tempo.pause_before + n, axis=0)
+        path[:tempo.pause_before] = q
+        body = path[tempo.pause_before:]
+        body[:len(base), BASE_POSE] = base
+        body[:len(arm)][:, rest] = arm
+        return path
 
 
 class GripperMove(JointMove):
@@ -227,7 +289,7 @@ class PhaseExpert(abc.ABC):
 
     def set_tempo(self, tempo) -> None:
         """Drive at `tempo` (sim.tempo.Tempo) from the next reset on: the phase named "drive" (a JointMove)
-        becomes a PacedMove; the fixed Tempo() leaves the expert as it is."""
+        becomes a PacedMove (a CruiseMove for a cruise tempo); the fixed Tempo() leaves the expert as it is."""
         self.tempo = tempo
         self.reset()
 
@@ -238,7 +300,7 @@ class PhaseExpert(abc.ABC):
             drives = [i for i, p in enumerate(phases) if p.name == "drive" and isinstance(p, JointMove)]
             if not drives:
                 raise ValueError(f"{type(self).__name__}: no JointMove phase named 'drive' to pace")
-            phases[drives[0]] = PacedMove(phases[drives[0]], tempo)
+            phases[drives[0]] = (CruiseMove if tempo.cruise else PacedMove)(phases[drives[0]], tempo)
         self._phases = phases
         self._index = -1
         self._q: np.ndarray | None = None

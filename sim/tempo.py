@@ -15,6 +15,14 @@ never drives twice alike. `Tempo` changes only the timing of the expert's `drive
     segments that meet at rest, so no step exceeds the step limit).
 `draw_tempo` draws one per demonstration from the collection's seeded generator; the collection
 records it in every episode's metadata (`tempo`). Deterministic given the tempo.
+
+A cruise (`cruise_speed` > 0, `draw_cruise_tempo`, `collect --tempo cruise`) changes the drive's
+shape, not only its timing. The min-jerk drive moves base and arm together in a time the arm's
+joints set, so from any start the base stops after ~5 s: a longer drive is a faster one (issue 21,
+docs/model.md). A teleoperator instead drives at one speed until the scene looks right: the base
+accelerates over CRUISE_RAMP_STEPS, cruises at `cruise_speed` m/s, and brakes over as many steps, so
+the drive's duration grows with its length; the arm, lift and fingers make the drive's min-jerk
+move to their goal at the drive's own speed from the moment the robot sets off (sim.phases.CruiseMove).
 """
 from __future__ import annotations
 
@@ -29,6 +37,13 @@ SPEED_SCALE = (0.72, 1.0)
 PAUSE_BEFORE = (0, 6)
 PAUSE_DURING = (0, 8)
 PAUSE_AT = (0.3, 0.7)
+#: The cruise speeds [m/s] `draw_cruise_tempo` draws from (uniform), and the steps of the speed ramps at
+#: either end of a cruise (a sin² profile: zero speed and acceleration at rest). At 0.08 m/s a 0.85 m
+#: start cruises ~120 steps, so cruise collections need a longer horizon (`collect --horizon 250`).
+CRUISE_SPEED = (0.08, 0.16)
+CRUISE_RAMP_STEPS = 8
+#: The cruise speeds `Tempo` accepts [m/s] (the base's max_velocity is 0.6 m/s).
+CRUISE_LIMITS = (0.02, 0.4)
 
 
 @dataclass(frozen=True)
@@ -37,6 +52,7 @@ class Tempo:
     pause_before: int = 0
     pause_during: int = 0
     pause_at: float = 0.5
+    cruise_speed: float = 0.0  # m/s; 0 = the min-jerk drive, > 0 = a cruise at this base speed
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.speed_scale <= 1.0:
@@ -47,21 +63,44 @@ class Tempo:
                 raise ValueError(f"Tempo.{key}={v!r}: allowed an integer ≥ 0 (control steps)")
         if not 0.0 < self.pause_at < 1.0:
             raise ValueError(f"Tempo.pause_at={self.pause_at}: allowed 0 < pause_at < 1 (a fraction of the drive)")
+        c = self.cruise_speed
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not (c == 0 or CRUISE_LIMITS[0] <= c <= CRUISE_LIMITS[1]):
+            raise ValueError(f"Tempo.cruise_speed={c!r}: allowed 0 (the min-jerk drive) or "
+                             f"{CRUISE_LIMITS[0]}..{CRUISE_LIMITS[1]} m/s (a cruise)")
 
     @property
     def fixed(self) -> bool:
         return self == Tempo()
 
+    @property
+    def cruise(self) -> bool:
+        return self.cruise_speed > 0
+
     def to_dict(self) -> dict:
-        return {k: (float(v) if isinstance(v, float) else int(v)) for k, v in asdict(self).items()}
+        """The fields as plain numbers; `cruise_speed` only for a cruise (older metadata stays equal)."""
+        d = {k: (float(v) if isinstance(v, float) else int(v)) for k, v in asdict(self).items()}
+        if not self.cruise:
+            d.pop("cruise_speed")
+        return d
 
 
-def draw_tempo(rng: np.random.Generator) -> Tempo:
-    """One demonstration's tempo from the ranges above (draw order: speed, before, whether to pause, during, at)."""
-    speed = float(rng.uniform(*SPEED_SCALE))
+def _draw_pauses(rng: np.random.Generator) -> dict:
+    """The pauses of a drawn tempo (draw order: before, whether to pause, during, at)."""
     before = int(rng.integers(PAUSE_BEFORE[0], PAUSE_BEFORE[1] + 1))
     pauses = bool(rng.random() < 0.5)
     during = int(rng.integers(max(1, PAUSE_DURING[0]), PAUSE_DURING[1] + 1))
     at = float(rng.uniform(*PAUSE_AT))
-    return Tempo(speed_scale=round(speed, 4), pause_before=before, pause_during=during if pauses else 0,
-                 pause_at=round(at, 4))
+    return {"pause_before": before, "pause_during": during if pauses else 0, "pause_at": round(at, 4)}
+
+
+def draw_tempo(rng: np.random.Generator) -> Tempo:
+    """One demonstration's tempo from the ranges above (draw order: speed, then the pauses)."""
+    speed = float(rng.uniform(*SPEED_SCALE))
+    return Tempo(speed_scale=round(speed, 4), **_draw_pauses(rng))
+
+
+def draw_cruise_tempo(rng: np.random.Generator) -> Tempo:
+    """One demonstration's cruise: a speed from CRUISE_SPEED, then the pauses as `draw_tempo` draws
+    them; the arm's speed is not scaled."""
+    speed = float(rng.uniform(*CRUISE_SPEED))
+    return Tempo(cruise_speed=round(speed, 4), **_draw_pauses(rng))

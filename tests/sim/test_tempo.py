@@ -2,13 +2,15 @@
 import numpy as np
 import pytest
 
-from sim.phases import JointMove, PacedMove
-from sim.tempo import PAUSE_BEFORE, PAUSE_DURING, SPEED_SCALE, Tempo, draw_tempo
+from sim.experts import steps_for
+from sim.phases import CruiseMove, JointMove, PacedMove, cruise_fractions
+from sim.tempo import CRUISE_RAMP_STEPS, CRUISE_SPEED, PAUSE_BEFORE, PAUSE_DURING, SPEED_SCALE, Tempo, draw_cruise_tempo, draw_tempo
 
 
 class _Ctx:
     lower, upper = np.full(13, -10.0), np.full(13, 10.0)
     max_step = np.full(13, 0.05)
+    dt = 0.1
 
     def step_rate(self, speed):
         return self.max_step * speed
@@ -42,7 +44,64 @@ def test_a_paced_move_pauses_then_reaches_the_same_goal_within_the_step_limit():
     assert np.allclose(path, frac[:, None] * goal[None, :]) and np.all(np.diff(frac) >= -1e-12)
 
 
-@pytest.mark.parametrize("bad, match", [({"speed_scale": 0}, "speed_scale"), ({"pause_before": -1}, "pause_before"),
+def test_cruise_draws_are_seeded_in_range_and_leave_the_other_draws_alone():
+    a = [draw_cruise_tempo(np.random.default_rng([3, i])) for i in range(100)]
+    assert a == [draw_cruise_tempo(np.random.default_rng([3, i])) for i in range(100)]
+    assert all(t.cruise and CRUISE_SPEED[0] <= t.cruise_speed <= CRUISE_SPEED[1] and t.speed_scale == 1.0 for t in a)
+    assert len({t.cruise_speed for t in a}) > 80 and "cruise_speed" in a[0].to_dict()
+    # a min-jerk tempo keeps the metadata of collections made before cruises existed
+    assert "cruise_speed" not in draw_tempo(np.random.default_rng(0)).to_dict() and not Tempo().cruise
+
+
+def test_cruise_fractions_rise_hold_and_fall():
+    s = cruise_fractions(40, 8)
+    v = np.diff(np.concatenate([[0.0], s]))
+    assert s[-1] == 1.0 and np.all(v > 0)
+    assert np.allclose(v[12:28], v[20]) and v[0] < 0.1 * v[20] and v[-1] < 0.1 * v[20]   # cruise, ramps at rest
+    assert np.all(np.diff(cruise_fractions(5, 8)) > 0)                                    # shorter than two ramps
+    with pytest.raises(ValueError, match="steps"):
+        cruise_fractions(0, 8)
+
+
+def _drive_goal(dx):
+    g = np.linspace(-0.5, 0.5, 13)
+    g[9:12] = [dx, 0.0, 0.0]
+    return g
+
+
+@pytest.mark.parametrize("dx", [0.3, 0.6, 1.2])
+def test_a_cruise_drives_at_its_speed_so_its_duration_grows_with_the_distance(dx):
+    q, goal = np.zeros(13), _drive_goal(dx)
+    move = JointMove("drive", lambda ctx, q: goal, speed=0.5)
+    path = CruiseMove(move, Tempo(cruise_speed=0.1, pause_before=2)).plan(_Ctx(), q)
+    x = np.concatenate([[0.0], path[:, 9]])
+    v = np.diff(x) / 0.1
+    assert np.allclose(path[-1], goal) and np.all(path[:2] == 0)
+    moving = np.where(v > 1e-6)[0]
+    assert moving[0] == 2 and abs(v.max() - 0.1) < 0.01                          # cruises at 0.1 m/s
+    assert abs((moving[-1] - moving[0] + 1) - (dx / 0.01 + CRUISE_RAMP_STEPS)) <= 1  # duration ∝ distance
+    arm = np.abs(np.diff(np.vstack([q, path])[:, :9], axis=0))
+    assert np.all(arm <= 0.05 * 0.5 + 1e-12)                                       # the arm at the drive's speed
+    arm_done = np.where(np.any(arm > 1e-12, axis=1))[0][-1]
+    rest = np.r_[0:9, 12]
+    assert arm_done + 1 - 2 == steps_for(goal[rest], np.full(10, 0.05 * 0.5))   # in the arm's own min-jerk time
+
+
+def test_a_cruise_pauses_where_the_tempo_says_and_goes_on():
+    q, goal = np.zeros(13), _drive_goal(0.8)
+    move = JointMove("drive", lambda ctx, q: goal, speed=0.5)
+    path = CruiseMove(move, Tempo(cruise_speed=0.12, pause_during=6, pause_at=0.25)).plan(_Ctx(), q)
+    v = np.diff(np.concatenate([[0.0], path[:, 9]]))
+    still = np.where(v[5:] < 1e-9)[0] + 5
+    first = still[0]
+    assert np.all(v[first:first + 6] < 1e-9) and np.isclose(path[first, 9], 0.2)  # a stop at 25 % of the way
+    assert np.isclose(path[-1, 9], 0.8) and v[first + 6:].max() > 0.011
+    with pytest.raises(ValueError, match="cruise"):
+        CruiseMove(move, Tempo())
+
+
+@pytest.mark.parametrize("bad, match", [({"speed_scale": 0}, "speed_scale"), ({"cruise_speed": 0.9}, "cruise_speed"),
+                                        ({"cruise_speed": 0.01}, "cruise_speed"), ({"pause_before": -1}, "pause_before"),
                                         ({"pause_during": 1.5}, "pause_during"), ({"pause_at": 1.0}, "pause_at")])
 def test_bad_tempos_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):

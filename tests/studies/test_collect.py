@@ -85,8 +85,28 @@ def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.4)
     with pytest.raises(ValueError, match=r"reaches 0.95 m: allowed a jittered range below 0.9 m"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_distance=0.65, start_jitter=0.3)
-    with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied'\]"):
+    with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied', 'cruise'\]"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
+
+
+def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_needs(tmp_path):
+    """--tempo cruise: the base cruises at the attempt's drawn speed (recorded in the metadata), so
+    the drive from a far start lasts longer, and the demonstration still succeeds."""
+    from studies.collect import attempt_variation
+
+    draws = [attempt_variation(a, 2, 0.6, "cruise", 0.25) for a in range(20)]
+    assert all(t.cruise for _, t in draws) and draws == [attempt_variation(a, 2, 0.6, "cruise", 0.25) for a in range(20)]
+    summary = collect("take_kettle", 1, tmp_path, workers=1, seed=2, quiet=True, tempo="cruise", start_jitter=0.25,
+                      start_distance=0.6, horizon=250)
+    assert summary["kept"] == 1, summary
+    ep = load_episode(list_episodes(tmp_path)[0])
+    distance, tempo = draws[0]
+    assert ep.meta["tempo"] == tempo.to_dict() and ep.meta["tempo"]["cruise_speed"] == tempo.cruise_speed
+    v = np.diff(ep.motor[:, 9]) / 0.1
+    assert v.max() == pytest.approx(tempo.cruise_speed, rel=0.1)
+    moving = np.where(v > 0.01)[0]
+    assert moving[-1] - moving[0] >= distance / tempo.cruise_speed * 10 - 5   # steps: as long as the distance needs
+    assert ep.motor[-1, 9] == pytest.approx(0.0, abs=0.02)
 
 
 def test_horizon_is_a_collection_setting(tmp_path):
