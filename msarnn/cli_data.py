@@ -50,10 +50,11 @@ def add_collect(sub) -> None:
                    help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
                         "continuous = a seeded uniform draw over the taught range [-5, +5] cm per attempt; "
                         "fixed = always the nominal place (the layout before 2026-12-15)")
-    p.add_argument("--tempo", choices=["fixed", "varied", "cruise"], default="fixed",
+    p.add_argument("--tempo", choices=["fixed", "varied", "cruise", "cruise-set-off"], default="fixed",
                    help="the approach's tempo: fixed (every expert drive alike, default), varied (a seeded drive "
                         "speed and pauses per demonstration, as a teleoperator's) or cruise (the base cruises at a "
-                        "seeded speed, 0.08-0.16 m/s, so a longer drive takes longer; pauses as varied): sim/tempo.py")
+                        "seeded speed, 0.08-0.16 m/s, so a longer drive takes longer; pauses as varied; the arm reaches as the base "
+                        "arrives) or cruise-set-off (the same, the arm moving as the robot sets off): sim/tempo.py")
     p.add_argument("--start-jitter", type=number(0.0, 0.35, " m"), default=0.0,
                    help="start distance drawn uniformly in --start-distance ± this per demonstration (default 0; "
                         "0.15 keeps a 50 cm start; --start-distance 0.6 --start-jitter 0.25 gives drives whose length "

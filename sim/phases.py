@@ -130,8 +130,10 @@ class CruiseMove(JointMove):
     braking over `ramp` steps — so its duration grows with the distance — with `pause_before` steps at
     rest first and, if `pause_during`, a stop of that many steps after the fraction `pause_at` of the
     way (two cruises that meet at rest). Arm, fingers and lift make the move's min-jerk move to their
-    goal from the moment the robot sets off (at the move's speed × `speed_scale`) and then hold; the
-    base holds once it has arrived. Yaw is counted in metres at the ratio of the two speed limits."""
+    goal (at the move's speed × `speed_scale`) timed by `tempo.reach`: ending as the base arrives
+    ("arrive"; from a start near enough that the arm needs longer, both set off together) or
+    starting as the robot sets off ("set_off"); each part holds once done. Yaw is counted in metres
+    at the ratio of the two speed limits."""
 
     def __init__(self, move: JointMove, tempo, ramp: int | None = None) -> None:
         from sim.tempo import CRUISE_RAMP_STEPS
@@ -168,7 +170,9 @@ class CruiseMove(JointMove):
         path[:tempo.pause_before] = q
         body = path[tempo.pause_before:]
         body[:len(base), BASE_POSE] = base
-        body[:len(arm)][:, rest] = arm
+        lead = n - len(arm) if tempo.reach == "arrive" else 0
+        body[:lead][:, rest] = q[rest]
+        body[lead:lead + len(arm)][:, rest] = arm
         return path
 
 

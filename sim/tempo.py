@@ -21,8 +21,11 @@ shape, not only its timing. The min-jerk drive moves base and arm together in a 
 joints set, so from any start the base stops after ~5 s: a longer drive is a faster one (issue 21,
 docs/model.md). A teleoperator instead drives at one speed until the scene looks right: the base
 accelerates over CRUISE_RAMP_STEPS, cruises at `cruise_speed` m/s, and brakes over as many steps, so
-the drive's duration grows with its length; the arm, lift and fingers make the drive's min-jerk
-move to their goal at the drive's own speed from the moment the robot sets off (sim.phases.CruiseMove).
+the drive's duration grows with its length. The arm, lift and fingers make the drive's min-jerk
+move to their goal at the drive's own speed, timed by `reach` (sim.phases.CruiseMove): "arrive"
+(the default) ends it as the base arrives, so while the base cruises from far the arm still holds
+its start pose and nothing but the images says how far there is to go; "set_off" starts it as the
+robot sets off (so from far the arm waits at its goal while the base cruises on).
 """
 from __future__ import annotations
 
@@ -44,6 +47,8 @@ CRUISE_SPEED = (0.08, 0.16)
 CRUISE_RAMP_STEPS = 8
 #: The cruise speeds `Tempo` accepts [m/s] (the base's max_velocity is 0.6 m/s).
 CRUISE_LIMITS = (0.02, 0.4)
+#: When a cruise's arm moves: its move ends as the base arrives, or starts as the robot sets off.
+REACHES = ("arrive", "set_off")
 
 
 @dataclass(frozen=True)
@@ -53,6 +58,7 @@ class Tempo:
     pause_during: int = 0
     pause_at: float = 0.5
     cruise_speed: float = 0.0  # m/s; 0 = the min-jerk drive, > 0 = a cruise at this base speed
+    reach: str = "arrive"      # a cruise's arm move: ends as the base arrives | starts as it sets off
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.speed_scale <= 1.0:
@@ -67,6 +73,8 @@ class Tempo:
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not (c == 0 or CRUISE_LIMITS[0] <= c <= CRUISE_LIMITS[1]):
             raise ValueError(f"Tempo.cruise_speed={c!r}: allowed 0 (the min-jerk drive) or "
                              f"{CRUISE_LIMITS[0]}..{CRUISE_LIMITS[1]} m/s (a cruise)")
+        if self.reach not in REACHES:
+            raise ValueError(f"Tempo.reach={self.reach!r}: allowed {list(REACHES)}")
 
     @property
     def fixed(self) -> bool:
@@ -77,10 +85,11 @@ class Tempo:
         return self.cruise_speed > 0
 
     def to_dict(self) -> dict:
-        """The fields as plain numbers; `cruise_speed` only for a cruise (older metadata stays equal)."""
-        d = {k: (float(v) if isinstance(v, float) else int(v)) for k, v in asdict(self).items()}
+        """The fields as plain numbers (`reach` a name); `cruise_speed` and `reach` only for a cruise
+        (older metadata stays equal)."""
+        d = {k: (v if isinstance(v, str) else float(v) if isinstance(v, float) else int(v)) for k, v in asdict(self).items()}
         if not self.cruise:
-            d.pop("cruise_speed")
+            d.pop("cruise_speed"), d.pop("reach")
         return d
 
 
@@ -99,8 +108,8 @@ def draw_tempo(rng: np.random.Generator) -> Tempo:
     return Tempo(speed_scale=round(speed, 4), **_draw_pauses(rng))
 
 
-def draw_cruise_tempo(rng: np.random.Generator) -> Tempo:
+def draw_cruise_tempo(rng: np.random.Generator, reach: str = "arrive") -> Tempo:
     """One demonstration's cruise: a speed from CRUISE_SPEED, then the pauses as `draw_tempo` draws
-    them; the arm's speed is not scaled."""
+    them; the arm's speed is not scaled, its move timed by `reach` (REACHES)."""
     speed = float(rng.uniform(*CRUISE_SPEED))
-    return Tempo(cruise_speed=round(speed, 4), **_draw_pauses(rng))
+    return Tempo(cruise_speed=round(speed, 4), reach=reach, **_draw_pauses(rng))

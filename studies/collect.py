@@ -55,7 +55,7 @@ from sim.tempo import Tempo, draw_cruise_tempo, draw_tempo
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous")
-TEMPOS = ("fixed", "varied", "cruise")
+TEMPOS = ("fixed", "varied", "cruise", "cruise-set-off")
 #: the largest --start-jitter [m]. With the default 0.5 m start, ±0.15 keeps it a "50 cm" start; wider
 #: ranges (e.g. 0.6 ± 0.25: drives of 0.35-0.85 m) teach a drive whose length only the images tell, and
 #: still keep the 100 and 150 cm distances out of the training data (docs/model.md)
@@ -402,11 +402,12 @@ def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str
                       ) -> tuple[float, Tempo]:
     """(start distance [m], Tempo) of attempt `attempt`: `start_distance` plus a uniform draw in
     ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied") or
-    draw_cruise_tempo ("cruise"), both from a generator seeded by (`seed`, `attempt`) of their own (the
+    draw_cruise_tempo ("cruise"; "cruise-set-off": the arm moving as it sets off), both from a generator seeded by (`seed`, `attempt`) of their own (the
     layout's draws are unchanged)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
     distance = round(start_distance + float(rng.uniform(-start_jitter, start_jitter)), 4) if start_jitter > 0 else start_distance
-    draw = {"varied": draw_tempo, "cruise": draw_cruise_tempo}.get(tempo)
+    draw = {"varied": draw_tempo, "cruise": draw_cruise_tempo,
+            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off")}.get(tempo)
     return distance, (draw(rng) if draw else Tempo())
 
 

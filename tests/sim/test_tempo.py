@@ -48,6 +48,7 @@ def test_cruise_draws_are_seeded_in_range_and_leave_the_other_draws_alone():
     a = [draw_cruise_tempo(np.random.default_rng([3, i])) for i in range(100)]
     assert a == [draw_cruise_tempo(np.random.default_rng([3, i])) for i in range(100)]
     assert all(t.cruise and CRUISE_SPEED[0] <= t.cruise_speed <= CRUISE_SPEED[1] and t.speed_scale == 1.0 for t in a)
+    assert all(t.reach == "arrive" for t in a) and draw_cruise_tempo(np.random.default_rng(0), "set_off").reach == "set_off"
     assert len({t.cruise_speed for t in a}) > 80 and "cruise_speed" in a[0].to_dict()
     # a min-jerk tempo keeps the metadata of collections made before cruises existed
     assert "cruise_speed" not in draw_tempo(np.random.default_rng(0)).to_dict() and not Tempo().cruise
@@ -69,11 +70,12 @@ def _drive_goal(dx):
     return g
 
 
+@pytest.mark.parametrize("reach", ["arrive", "set_off"])
 @pytest.mark.parametrize("dx", [0.3, 0.6, 1.2])
-def test_a_cruise_drives_at_its_speed_so_its_duration_grows_with_the_distance(dx):
+def test_a_cruise_drives_at_its_speed_so_its_duration_grows_with_the_distance(dx, reach):
     q, goal = np.zeros(13), _drive_goal(dx)
     move = JointMove("drive", lambda ctx, q: goal, speed=0.5)
-    path = CruiseMove(move, Tempo(cruise_speed=0.1, pause_before=2)).plan(_Ctx(), q)
+    path = CruiseMove(move, Tempo(cruise_speed=0.1, pause_before=2, reach=reach)).plan(_Ctx(), q)
     x = np.concatenate([[0.0], path[:, 9]])
     v = np.diff(x) / 0.1
     assert np.allclose(path[-1], goal) and np.all(path[:2] == 0)
@@ -82,9 +84,13 @@ def test_a_cruise_drives_at_its_speed_so_its_duration_grows_with_the_distance(dx
     assert abs((moving[-1] - moving[0] + 1) - (dx / 0.01 + CRUISE_RAMP_STEPS)) <= 1  # duration ∝ distance
     arm = np.abs(np.diff(np.vstack([q, path])[:, :9], axis=0))
     assert np.all(arm <= 0.05 * 0.5 + 1e-12)                                       # the arm at the drive's speed
-    arm_done = np.where(np.any(arm > 1e-12, axis=1))[0][-1]
-    rest = np.r_[0:9, 12]
-    assert arm_done + 1 - 2 == steps_for(goal[rest], np.full(10, 0.05 * 0.5))   # in the arm's own min-jerk time
+    arm_moving = np.where(np.any(arm > 1e-12, axis=1))[0]
+    arm_steps = steps_for(goal[np.r_[0:9, 12]], np.full(10, 0.05 * 0.5))           # the arm's own min-jerk time
+    assert arm_moving[-1] - arm_moving[0] + 1 == arm_steps
+    if reach == "set_off" or arm_steps >= len(path) - 2:                           # set off together
+        assert arm_moving[0] == 2
+    else:                                                                          # reach as the base arrives
+        assert arm_moving[-1] == moving[-1] == len(path) - 1 and arm_moving[0] > 2
 
 
 def test_a_cruise_pauses_where_the_tempo_says_and_goes_on():
@@ -101,7 +107,8 @@ def test_a_cruise_pauses_where_the_tempo_says_and_goes_on():
 
 
 @pytest.mark.parametrize("bad, match", [({"speed_scale": 0}, "speed_scale"), ({"cruise_speed": 0.9}, "cruise_speed"),
-                                        ({"cruise_speed": 0.01}, "cruise_speed"), ({"pause_before": -1}, "pause_before"),
+                                        ({"cruise_speed": 0.01}, "cruise_speed"),
+                                        ({"cruise_speed": 0.1, "reach": "later"}, "reach"), ({"pause_before": -1}, "pause_before"),
                                         ({"pause_during": 1.5}, "pause_during"), ({"pause_at": 1.0}, "pause_at")])
 def test_bad_tempos_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):

@@ -85,7 +85,7 @@ def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.4)
     with pytest.raises(ValueError, match=r"reaches 0.95 m: allowed a jittered range below 0.9 m"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_distance=0.65, start_jitter=0.3)
-    with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied', 'cruise'\]"):
+    with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied', 'cruise', 'cruise-set-off'\]"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
 
 
