@@ -8,7 +8,10 @@ A regressor trained with a squared error averages what its demonstrations do in 
 the demonstrations reach the same goal in incompatible ways (the mirror elbow branches of a 7-joint
 arm, say) and which way is not visible in the scene, the average is a pose no demonstration has.
 Two checks, on the arm part of the motor vector (robot_hal.interface.ARM for the 13-D layout, every
-dimension otherwise), with every episode resampled to `PHASES` samples over its normalized time:
+dimension otherwise), with every episode resampled to `PHASES` samples along its arm's own path
+(normalized joint-space arc length, `resample_along_path`), so that demonstrations that take one
+path at different tempos — a drive that lasts longer from further away, the arm reaching when the
+base arrives (`collect --tempo cruise`) — compare as one way; a branch is a different path:
 
 1. **Ways.** At every phase sample, the episodes' configurations are grouped by single linkage:
    two episodes are in one group when a chain of episodes joins them, each link closer than `gap`
@@ -57,7 +60,7 @@ class WaysReport:
     dims: str                        # which motor dimensions were compared
     ways: int                        # distinct ways (groups of at least min_share) at the most divided phase
     groups: int                      # all groups there, outliers' included
-    phase_step: int                  # that phase as a step of the median-length episode
+    phase_step: int                  # the median control step at which the episodes reach that phase
     way_sizes: list[int]             # episodes per way there, largest first
     outliers: int                    # episodes in groups smaller than a way there
     labels: dict[str, int]           # episode name -> way index (-1: outlier) there
@@ -119,6 +122,36 @@ def resample(x: np.ndarray, n: int = PHASES) -> np.ndarray:
     return np.stack([np.interp(s, t, x[:, d]) for d in range(x.shape[1])], axis=1)
 
 
+def path_fraction(x: np.ndarray) -> np.ndarray | None:
+    """(T,) the normalized arc length [0 .. 1] of the path x (T, D) traces at every step (Euclidean in
+    D), strictly increasing through holds; None for a path that never moves."""
+    step = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    total = float(step.sum())
+    if len(x) < 2 or total < 1e-9:
+        return None
+    s = np.concatenate([[0.0], np.cumsum(step)]) / total
+    return (s + np.arange(len(s)) * 1e-12) / (1.0 + (len(s) - 1) * 1e-12)
+
+
+def resample_along_path(x: np.ndarray, n: int = PHASES) -> np.ndarray:
+    """(T, D) → (n, D): linear interpolation over `path_fraction`, so holds and tempo drop out; a
+    path that never moves is resampled over time (`resample`)."""
+    s = path_fraction(x)
+    if s is None:
+        return resample(x, n)
+    u = np.linspace(0.0, 1.0, n)
+    return np.stack([np.interp(u, s, x[:, d]) for d in range(x.shape[1])], axis=1)
+
+
+def phase_to_step(x: np.ndarray, phase: int, n: int = PHASES) -> int:
+    """The control step at which the path x (T, D) reaches phase sample `phase` of `n`."""
+    s = path_fraction(x)
+    u = phase / (n - 1)
+    if s is None:
+        return int(round(u * (len(x) - 1)))
+    return int(min(len(x) - 1, np.searchsorted(s, u - 1e-9)))
+
+
 def single_linkage(points: np.ndarray, gap: float) -> np.ndarray:
     """(E, D) → (E,) group labels 0.. (largest group first): connected components of 'max-abs distance < gap'."""
     e = len(points)
@@ -161,7 +194,7 @@ def check_ways(demos: Sequence[Demo], gap: float = GAP, min_share: float = MIN_S
     if len(widths) != 1:
         raise ValueError(f"the demonstrations have motor vectors of different widths {sorted(widths)}")
     dims, dims_name = arm_dims(widths.pop())
-    traj = np.stack([resample(d.motor[:, dims]) for d in demos])           # (E, PHASES, J)
+    traj = np.stack([resample_along_path(d.motor[:, dims]) for d in demos])  # (E, PHASES, J)
     names = [d.name for d in demos]
     e = len(demos)
     need = max(2, int(np.ceil(min_share * e)))
@@ -187,9 +220,8 @@ def check_ways(demos: Sequence[Demo], gap: float = GAP, min_share: float = MIN_S
         td = float(np.abs(traj[i] - traj[j]).max())
         if td > gap:
             unpredictable.append((names[i], names[j], float(sd[i, j]), td))
-    median_len = int(np.median([len(d.motor) for d in demos]))
     return WaysReport(episodes=e, dims=dims_name, ways=ways, groups=groups,
-                      phase_step=int(round(phase / (PHASES - 1) * (median_len - 1))),
+                      phase_step=int(np.median([phase_to_step(d.motor[:, dims], phase) for d in demos])),
                       way_sizes=[int(v) for v in sorted(sizes[sizes >= need], reverse=True)],
                       outliers=int(sizes[sizes < need].sum()),
                       labels={n: int(w) for n, w in zip(names, way_of)}, spread=spread,

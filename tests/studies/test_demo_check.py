@@ -14,7 +14,7 @@ import pytest
 
 from dataio.dataset import Episode, episode_path, write_episode
 from msarnn.cli import main as cli_main
-from studies.demo_check import Demo, check_ways, load_demos, single_linkage
+from studies.demo_check import Demo, check_ways, load_demos, resample, single_linkage
 
 T, H, W = 30, 16, 32
 
@@ -137,3 +137,26 @@ def test_lerobot_datasets_are_checked_too(tmp_path, capsys):
     assert len(load_demos(tmp_path / "lr")) == 6
     assert cli_main(["check-data", str(tmp_path / "lr")]) == 0
     assert "WARNING: 2 ways (3/3 episodes" in capsys.readouterr().out
+
+
+def _late(motor: np.ndarray, hold: int = 15) -> np.ndarray:
+    """The same arm move, held at the start for `hold` steps and made in the remaining ones."""
+    m = motor.copy()
+    s = np.clip((np.arange(T) - hold) / (T - 1 - hold), 0.0, 1.0)
+    m[:, [0, 2, 4]] = motor[-1, [0, 2, 4]] * s[:, None]
+    return m
+
+
+def test_one_path_at_different_tempos_is_one_way_and_a_branch_still_is_not():
+    """A demonstration that waits, then makes the same arm move late and fast (a longer drive first, as
+    `collect --tempo cruise` records), takes the same path: compared along the path, not the clock
+    (over time, half of these would be ~1.1 rad from their scene neighbour)."""
+    eps = [episode(p, -2.0 - 0.4 * p, seed=i) for i, p in enumerate(np.linspace(0.0, 1.0, 12))]
+    d = [Demo(f"e{i}", (_late(ep.motor) if i % 2 else ep.motor).astype(np.float64), ep.left[0], ep.right[0])
+         for i, ep in enumerate(eps)]
+    over_time = max(np.abs(resample(a.motor[:, :7]) - resample(b.motor[:, :7])).max() for a, b in zip(d[::2], d[1::2]))
+    assert over_time > 1.0
+    report = check_ways(d)
+    assert report.ok and report.ways == 1, report.verdict
+    mixed = [Demo(m.name, _late(m.motor) if k % 2 else m.motor, m.left0, m.right0) for k, m in enumerate(demos(two_branch()))]
+    assert not check_ways(mixed).ok and check_ways(mixed).ways == 2   # the mirror branch, late: still two ways
