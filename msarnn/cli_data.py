@@ -59,6 +59,9 @@ def add_collect(sub) -> None:
                    help="start distance drawn uniformly in --start-distance ± this per demonstration (default 0; "
                         "0.15 keeps a 50 cm start; --start-distance 0.6 --start-jitter 0.25 gives drives whose length "
                         "only the images tell, 100/150 cm still unseen)")
+    p.add_argument("--stop-jitter", type=number(0.0, 0.1, " m"), default=0.0,
+                   help="with a cruise: where the base stops drawn in ± this along its way per demonstration "
+                        "(default 0; the approach then makes up for it, as after a teleoperator's stop)")
     p.add_argument("--horizon", type=count(1, 2000), default=150,
                    help="control steps per episode (default 150; longer drives need more: 250 covers 0.85 m starts)")
     p.set_defaults(func=_cmd_collect)
@@ -69,7 +72,7 @@ def _cmd_collect(args) -> int:
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
-                      start_jitter=args.start_jitter, horizon=args.horizon)
+                      start_jitter=args.start_jitter, horizon=args.horizon, stop_jitter=args.stop_jitter)
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

@@ -133,7 +133,9 @@ class CruiseMove(JointMove):
     goal (at the move's speed × `speed_scale`) timed by `tempo.reach`: ending as the base arrives
     ("arrive"; from a start near enough that the arm needs longer, both set off together) or
     starting as the robot sets off ("set_off"); each part holds once done. Yaw is counted in metres
-    at the ratio of the two speed limits."""
+    at the ratio of the two speed limits. `tempo.stop_offset` moves the base's stop along its way
+    (x, y; the arm's goal stays the one planned for the drive's goal: the next phases plan from
+    where the base stopped)."""
 
     def __init__(self, move: JointMove, tempo, ramp: int | None = None) -> None:
         from sim.tempo import CRUISE_RAMP_STEPS
@@ -154,7 +156,12 @@ class CruiseMove(JointMove):
 
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
         g, tempo = self.clipped_goal(ctx, q), self.tempo
-        a, b = q[BASE_POSE], g[BASE_POSE]
+        a, b = q[BASE_POSE], g[BASE_POSE].copy()
+        way = math.hypot(b[0] - a[0], b[1] - a[1])
+        if tempo.stop_offset != 0 and way > 1e-6:
+            b[:2] += tempo.stop_offset * (b[:2] - a[:2]) / way
+            g = g.copy()
+            g[BASE_POSE] = b
         if tempo.pause_during > 0:
             mid = a + tempo.pause_at * (b - a)
             first = self._cruise(ctx, a, mid)

@@ -25,7 +25,10 @@ the drive's duration grows with its length. The arm, lift and fingers make the d
 move to their goal at the drive's own speed, timed by `reach` (sim.phases.CruiseMove): "arrive"
 (the default) ends it as the base arrives, so while the base cruises from far the arm still holds
 its start pose and nothing but the images says how far there is to go; "set_off" starts it as the
-robot sets off (so from far the arm waits at its goal while the base cruises on).
+robot sets off (so from far the arm waits at its goal while the base cruises on). `stop_offset`
+moves where a cruise stops along its way (m, + further): a teleoperator never stops on the mark, and
+with it the demonstrations' reach (the approach phases plan from where the base stopped) shows how
+to make up for a stop a few cm off, which a policy that stops on what it sees needs.
 """
 from __future__ import annotations
 
@@ -49,6 +52,8 @@ CRUISE_RAMP_STEPS = 8
 CRUISE_LIMITS = (0.02, 0.4)
 #: When a cruise's arm moves: its move ends as the base arrives, or starts as the robot sets off.
 REACHES = ("arrive", "set_off")
+#: The largest |stop_offset| a Tempo accepts [m].
+MAX_STOP_OFFSET = 0.1
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,7 @@ class Tempo:
     pause_at: float = 0.5
     cruise_speed: float = 0.0  # m/s; 0 = the min-jerk drive, > 0 = a cruise at this base speed
     reach: str = "arrive"      # a cruise's arm move: ends as the base arrives | starts as it sets off
+    stop_offset: float = 0.0   # m: a cruise stops this much further along its way than the drive's goal
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.speed_scale <= 1.0:
@@ -75,6 +81,9 @@ class Tempo:
                              f"{CRUISE_LIMITS[0]}..{CRUISE_LIMITS[1]} m/s (a cruise)")
         if self.reach not in REACHES:
             raise ValueError(f"Tempo.reach={self.reach!r}: allowed {list(REACHES)}")
+        o = self.stop_offset
+        if isinstance(o, bool) or not isinstance(o, (int, float)) or not abs(o) <= MAX_STOP_OFFSET or (o != 0 and not self.cruise):
+            raise ValueError(f"Tempo.stop_offset={o!r}: allowed -{MAX_STOP_OFFSET}..{MAX_STOP_OFFSET} m, and 0 unless a cruise")
 
     @property
     def fixed(self) -> bool:
@@ -90,6 +99,8 @@ class Tempo:
         d = {k: (v if isinstance(v, str) else float(v) if isinstance(v, float) else int(v)) for k, v in asdict(self).items()}
         if not self.cruise:
             d.pop("cruise_speed"), d.pop("reach")
+        if self.stop_offset == 0:
+            d.pop("stop_offset")
         return d
 
 
@@ -108,8 +119,11 @@ def draw_tempo(rng: np.random.Generator) -> Tempo:
     return Tempo(speed_scale=round(speed, 4), **_draw_pauses(rng))
 
 
-def draw_cruise_tempo(rng: np.random.Generator, reach: str = "arrive") -> Tempo:
+def draw_cruise_tempo(rng: np.random.Generator, reach: str = "arrive", stop_jitter: float = 0.0) -> Tempo:
     """One demonstration's cruise: a speed from CRUISE_SPEED, then the pauses as `draw_tempo` draws
-    them; the arm's speed is not scaled, its move timed by `reach` (REACHES)."""
+    them, then (only with `stop_jitter` > 0) a stop offset U[-stop_jitter, +stop_jitter] m; the arm's
+    speed is not scaled, its move timed by `reach` (REACHES)."""
     speed = float(rng.uniform(*CRUISE_SPEED))
-    return Tempo(cruise_speed=round(speed, 4), reach=reach, **_draw_pauses(rng))
+    pauses = _draw_pauses(rng)
+    offset = round(float(rng.uniform(-stop_jitter, stop_jitter)), 4) if stop_jitter > 0 else 0.0
+    return Tempo(cruise_speed=round(speed, 4), reach=reach, stop_offset=offset, **pauses)

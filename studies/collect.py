@@ -51,7 +51,7 @@ from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import append_record, open_log, repair_cut_line
 from studies.jobs import executor, run_jobs
 from studies.scenario import EpisodeSpec
-from sim.tempo import Tempo, draw_cruise_tempo, draw_tempo
+from sim.tempo import MAX_STOP_OFFSET, Tempo, draw_cruise_tempo, draw_tempo
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous")
@@ -285,10 +285,11 @@ def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
             placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
-            horizon: int = HORIZON) -> dict:
+            horizon: int = HORIZON, stop_jitter: float = 0.0) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict.
     `horizon`: control steps per episode (longer drives need more than the default 150; an attempt
-    the expert does not finish inside it fails and is not kept)."""
+    the expert does not finish inside it fails and is not kept). `stop_jitter` [m]: a cruise's stop
+    offset is drawn in ±this per attempt (sim.tempo; cruise tempos only)."""
     if task not in TASK_REGISTRY:
         raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -316,6 +317,11 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"--start-distance {start_distance} + --start-jitter {start_jitter} reaches "
                          f"{start_distance + start_jitter:.2f} m: allowed a jittered range below {MAX_JITTERED_START} m "
                          f"(the 100 and 150 cm distance studies' starts stay out of training data)")
+    if isinstance(stop_jitter, bool) or not isinstance(stop_jitter, (int, float)) or not 0 <= stop_jitter <= MAX_STOP_OFFSET:
+        raise InputError(f"--stop-jitter {stop_jitter!r}: allowed 0 .. {MAX_STOP_OFFSET} m")
+    if stop_jitter > 0 and not tempo.startswith("cruise"):
+        raise InputError(f"--stop-jitter {stop_jitter} with --tempo {tempo}: allowed only with a cruise "
+                         f"(--tempo cruise or cruise-set-off)")
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
         TaskConfig(start_distance=start_distance + start_jitter)
@@ -327,6 +333,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                 "placements": placements}
     if tempo != "fixed" or start_jitter > 0:  # keys only when used: older collections' settings stay equal
         settings |= {"tempo": tempo, "start_jitter": float(start_jitter)}
+    if stop_jitter > 0:
+        settings["stop_jitter"] = float(stop_jitter)
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -334,7 +342,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             old = json.loads(sfile.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
-        keys = [*settings, *(k for k in ("tempo", "start_jitter") if isinstance(old, dict) and k in old and k not in settings)]
+        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter") if isinstance(old, dict) and k in old and k not in settings)]
         if not isinstance(old, dict) or {k: old.get(k) for k in keys} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
         then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
@@ -345,7 +353,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         raise InputError(f"{out}: holds episode files but no {SETTINGS_FILE}, so not a collection this command made; "
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
-    make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon)
+    make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon,
+                                  float(stop_jitter))
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -398,25 +407,25 @@ class PacedExpert:
         return f"expert at tempo {self.tempo.to_dict()}"
 
 
-def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str, start_jitter: float
-                      ) -> tuple[float, Tempo]:
+def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str, start_jitter: float,
+                      stop_jitter: float = 0.0) -> tuple[float, Tempo]:
     """(start distance [m], Tempo) of attempt `attempt`: `start_distance` plus a uniform draw in
     ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied") or
     draw_cruise_tempo ("cruise"; "cruise-set-off": the arm moving as it sets off), both from a generator seeded by (`seed`, `attempt`) of their own (the
     layout's draws are unchanged)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
     distance = round(start_distance + float(rng.uniform(-start_jitter, start_jitter)), 4) if start_jitter > 0 else start_distance
-    draw = {"varied": draw_tempo, "cruise": draw_cruise_tempo,
-            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off")}.get(tempo)
+    draw = {"varied": draw_tempo, "cruise": lambda r: draw_cruise_tempo(r, stop_jitter=stop_jitter),
+            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off", stop_jitter=stop_jitter)}.get(tempo)
     return distance, (draw(rng) if draw else Tempo())
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
-                   start_jitter: float = 0.0, horizon: int = HORIZON) -> Callable[[int], Attempt]:
+                   start_jitter: float = 0.0, horizon: int = HORIZON, stop_jitter: float = 0.0) -> Callable[[int], Attempt]:
     varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
 
     def make_attempt(a: int) -> Attempt:
-        distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter)
+        distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter, stop_jitter)
         spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon)
         meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}
         return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),

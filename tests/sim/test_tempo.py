@@ -1,4 +1,6 @@
 """sim.tempo and PacedMove: a demonstration's drive at its own speed and pauses, same path, same goal."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -93,6 +95,23 @@ def test_a_cruise_drives_at_its_speed_so_its_duration_grows_with_the_distance(dx
         assert arm_moving[-1] == moving[-1] == len(path) - 1 and arm_moving[0] > 2
 
 
+@pytest.mark.parametrize("offset", [-0.06, 0.05])
+def test_a_cruise_stops_off_the_mark_by_its_stop_offset_with_the_same_arm_goal(offset):
+    q, goal = np.zeros(13), _drive_goal(0.7)
+    goal[10] = 0.3                                                           # a way with a lateral part
+    move = JointMove("drive", lambda ctx, q: goal, speed=0.5)
+    path = CruiseMove(move, Tempo(cruise_speed=0.12, stop_offset=offset)).plan(_Ctx(), q)
+    way = np.array([0.7, 0.3]) / np.hypot(0.7, 0.3)
+    assert np.allclose(path[-1, 9:11], goal[9:11] + offset * way)           # further (or short) along the way
+    assert np.allclose(path[-1, :9], goal[:9]) and np.isclose(path[-1, 12], goal[12])
+    plain = CruiseMove(move, Tempo(cruise_speed=0.12)).plan(_Ctx(), q)
+    assert np.allclose(plain[-1], goal)
+    d = [draw_cruise_tempo(np.random.default_rng([4, i]), stop_jitter=0.06) for i in range(50)]
+    assert all(abs(t.stop_offset) <= 0.06 for t in d) and len({t.stop_offset for t in d}) > 40
+    # the draws before the offset are those of a collection without one
+    assert [dataclasses.replace(t, stop_offset=0.0) for t in d] == [draw_cruise_tempo(np.random.default_rng([4, i])) for i in range(50)]
+
+
 def test_a_cruise_pauses_where_the_tempo_says_and_goes_on():
     q, goal = np.zeros(13), _drive_goal(0.8)
     move = JointMove("drive", lambda ctx, q: goal, speed=0.5)
@@ -108,7 +127,9 @@ def test_a_cruise_pauses_where_the_tempo_says_and_goes_on():
 
 @pytest.mark.parametrize("bad, match", [({"speed_scale": 0}, "speed_scale"), ({"cruise_speed": 0.9}, "cruise_speed"),
                                         ({"cruise_speed": 0.01}, "cruise_speed"),
-                                        ({"cruise_speed": 0.1, "reach": "later"}, "reach"), ({"pause_before": -1}, "pause_before"),
+                                        ({"cruise_speed": 0.1, "reach": "later"}, "reach"),
+                                        ({"stop_offset": 0.05}, "stop_offset"),
+                                        ({"cruise_speed": 0.1, "stop_offset": 0.2}, "stop_offset"), ({"pause_before": -1}, "pause_before"),
                                         ({"pause_during": 1.5}, "pause_during"), ({"pause_at": 1.0}, "pause_at")])
 def test_bad_tempos_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):

@@ -5,6 +5,8 @@ import subprocess
 import sys
 import time
 
+import json
+
 import numpy as np
 import pytest
 
@@ -85,19 +87,24 @@ def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_jitter=0.4)
     with pytest.raises(ValueError, match=r"reaches 0.95 m: allowed a jittered range below 0.9 m"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, start_distance=0.65, start_jitter=0.3)
+    with pytest.raises(ValueError, match=r"--stop-jitter 0.05 with --tempo varied: allowed only with a cruise"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="varied", stop_jitter=0.05)
+    with pytest.raises(ValueError, match=r"--stop-jitter 0.3: allowed 0 .. 0.1 m"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="cruise", stop_jitter=0.3)
     with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied', 'cruise', 'cruise-set-off'\]"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
 
 
 def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_needs(tmp_path):
     """--tempo cruise: the base cruises at the attempt's drawn speed (recorded in the metadata), so
-    the drive from a far start lasts longer, and the demonstration still succeeds."""
+    the drive from a far start lasts longer, stops where --stop-jitter drew, and still succeeds."""
     from studies.collect import attempt_variation
 
-    draws = [attempt_variation(a, 2, 0.6, "cruise", 0.25) for a in range(20)]
-    assert all(t.cruise for _, t in draws) and draws == [attempt_variation(a, 2, 0.6, "cruise", 0.25) for a in range(20)]
+    draws = [attempt_variation(a, 2, 0.6, "cruise", 0.25, 0.06) for a in range(20)]
+    assert all(t.cruise for _, t in draws) and draws == [attempt_variation(a, 2, 0.6, "cruise", 0.25, 0.06) for a in range(20)]
+    assert all(abs(t.stop_offset) <= 0.06 for _, t in draws) and len({t.stop_offset for _, t in draws}) == 20
     summary = collect("take_kettle", 1, tmp_path, workers=1, seed=2, quiet=True, tempo="cruise", start_jitter=0.25,
-                      start_distance=0.6, horizon=250)
+                      start_distance=0.6, horizon=250, stop_jitter=0.06)
     assert summary["kept"] == 1, summary
     ep = load_episode(list_episodes(tmp_path)[0])
     distance, tempo = draws[0]
@@ -106,7 +113,8 @@ def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_
     assert v.max() == pytest.approx(tempo.cruise_speed, rel=0.1)
     moving = np.where(v > 0.01)[0]
     assert moving[-1] - moving[0] >= distance / tempo.cruise_speed * 10 - 5   # steps: as long as the distance needs
-    assert ep.motor[-1, 9] == pytest.approx(0.0, abs=0.02)
+    assert ep.motor[-1, 9] == pytest.approx(tempo.stop_offset, abs=0.01)   # stopped off the mark, as drawn
+    assert json.loads((tmp_path / "collect.json").read_text())["stop_jitter"] == 0.06
 
 
 def test_horizon_is_a_collection_setting(tmp_path):
