@@ -52,12 +52,31 @@ REDUCTIONS["act_ap"] = REDUCTIONS["act"].replace(
     "MSA encoder of the shipped MSARNN msa checkpoint, one token each (Linear 2 → d_model + learned position) |\n")
 
 
-def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str) -> None:
+# collect.json settings and their `msarnn collect` flags, with the defaults a flag is left out at
+COLLECT_FLAGS = (("start_distance", "--start-distance", 0.5), ("start_jitter", "--start-jitter", 0.0),
+                 ("horizon", "--horizon", 150), ("placements", "--placements", "taught"),
+                 ("tempo", "--tempo", "fixed"), ("stop_jitter", "--stop-jitter", 0.0))
+
+
+def collect_command(task: str, n_eps: int, data_dir: str) -> str:
+    """The `msarnn collect` line that made DATA_DIR (from its collect.json; the seed-0 default without one)."""
+    settings = {}
+    path = Path(data_dir) / "collect.json"
+    if path.is_file():
+        settings = json.loads(path.read_text())
+    parts = [f"msarnn collect --task {task} --episodes {n_eps} --seed {settings.get('seed', 0)}"]
+    for key, flag, default in COLLECT_FLAGS:
+        if key in settings and settings[key] != default:
+            parts.append(f"{flag} {settings[key]}")
+    return " ".join(parts)
+
+
+def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, name: str | None = None) -> None:
     """checkpoints/<task>/<variant>/ with a baseline model card (size, reductions, budget, validation)."""
     from safetensors import safe_open
 
     variant, task = meta["model"]["variant"], meta.get("task") or (meta.get("data") or {}).get("task")
-    dst = ROOT / "checkpoints" / task / variant
+    dst = ROOT / "checkpoints" / task / (name or variant)
     tmp = dst.with_name(dst.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -126,6 +145,9 @@ def main() -> None:
     ap.add_argument("run")
     ap.add_argument("--command", required=True, help="the command line that reproduces the run")
     ap.add_argument("--notes", default="", help="extra text for the card (e.g. closed-loop results)")
+    ap.add_argument("--name", default=None,
+                    help="folder name under checkpoints/<task>/ (default: the variant, e.g. msa; "
+                         "msa_distance for a documented option beside the default)")
     args = ap.parse_args()
     run = Path(args.run)
     ckpts = sorted((run / "checkpoints").glob("step_*"))
@@ -135,10 +157,10 @@ def main() -> None:
     meta = json.loads((src / "checkpoint.json").read_text())
     variant = meta["model"]["variant"]
     if variant in BASELINES:
-        return ship_baseline(run, src, meta, args.command, args.notes)
+        return ship_baseline(run, src, meta, args.command, args.notes, args.name)
     task = meta.get("task") or (meta.get("data") or {}).get("task") or run.name.split("-")[0]  # runs: <task>-<variant>
     meta["task"] = task  # runs from before checkpoints recorded it
-    dst = ROOT / "checkpoints" / task / variant
+    dst = ROOT / "checkpoints" / task / (args.name or variant)
     tmp = dst.with_name(dst.name + ".tmp")  # assemble beside, then swap: a kill never leaves half a checkpoint
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -148,6 +170,10 @@ def main() -> None:
     val = [r for r in rows if r["split"] == "val"]
     train = [r for r in rows if r["split"] == "train"]
     wall = float(train[-1]["elapsed_s"]) if train else float("nan")
+    stages_json = run / "stages.json"  # a staged run: each stage's own wall time (losses.csv restarts its clock)
+    if stages_json.is_file():
+        stages = json.loads(stages_json.read_text())
+        wall = sum(float(st.get("wall_s_this_session", 0.0)) + float(st.get("cache_s", 0.0)) for st in stages.values())
     config = (run / "config.toml").read_text()
     aug = (meta.get("train_config") or {}).get("data") or {}
     optim = (meta.get("train_config") or {}).get("optim") or {}
@@ -157,6 +183,12 @@ def main() -> None:
     placements = json.loads(collect_json.read_text()).get("placements", "fixed") if collect_json.exists() else "fixed"
     layout = ("the 3 taught starts crossed with the 3 taught object placements (6 each), each with the task's jitter"
               if placements == "taught" else "taught starts only, objects at their nominal place")
+    settings = json.loads(collect_json.read_text()) if collect_json.exists() else {}
+    if float(settings.get("start_jitter", 0.0)) > 0:
+        d, j = float(settings.get("start_distance", 0.5)), float(settings["start_jitter"])
+        layout += f"; start distance drawn in [{d - j:.2f}, {d + j:.2f}] m per demonstration"
+    if settings.get("tempo", "fixed") != "fixed":
+        layout += f"; tempo `{settings['tempo']}` (docs/datasets.md)"
     kw = float(optim.get("keypoint_weight", 0.0))
     kp_line = (f"- **Twin-only aid**: the keypoint term L_k (weight {kw:g}) tied the first attention points of each eye to\n"
                f"  the task's keypoints in the images (privileged twin data, `keypoints_px`; not the paper's loss, and not\n"
@@ -169,9 +201,9 @@ def main() -> None:
     card = f"""# MSARNN ({variant}) — {task}
 
 - **Checkpoint**: `{src.name}` of run `{run}` (step {meta.get('step')}), copied without optimizer state.
-- **Data**: {n_eps} scripted-expert demonstrations of `{task}` (`msarnn collect --task {task} --episodes {n_eps} --seed 0`),
+- **Data**: {n_eps} scripted-expert demonstrations of `{task}` (`{collect_command(task, n_eps, data.get('dir', ''))}`),
   nominal condition, {layout}; 10% of episodes held out for validation.
-- **Base frame**: `{aug.get('base_frame', 'world')}` ({'odometry: the base pose relative to the episode start' if aug.get('base_frame') == 'start' else 'the twin world frame'}).
+- **Base frame**: `{aug.get('base_frame', 'world')}` ({'odometry: the base pose relative to the episode start' if aug.get('base_frame') == 'start' else 'the twin world frame'}); base as a `{aug.get('base_repr', 'pose')}`{' (the per-step displacement in the robot frame, docs/model.md)' if aug.get('base_repr') == 'velocity' else ''}.
 {kp_line}
 - **Training**: {len(train) and train[-1]['step']} steps, {wall / 60:.1f} min wall time on the 2-core development CPU
   (shared with other jobs), seed {meta.get('train_config', {}).get('run', {}).get('seed', 'see config')}.
