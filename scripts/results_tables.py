@@ -82,13 +82,28 @@ def stages_table(run: Path, policies: list[str], condition: str = "nominal") -> 
                            for t in TASKS for p in policies if rows.get((t, condition, p))]
 
 
+DISTANCES = ("nominal", "distance_100", "distance_150")
+
+
 def distance_table(run: Path, policy: str) -> list[str]:
+    """Final success per start distance; POLICY may list several (msa,act,dp): one row per task and
+    policy, for the tasks the sweep ran, with each cell's median base movement."""
     rows = rows_of(run)
-    out = ["| task | 50 cm (trained) | 100 cm | 150 cm |", "|---|---|---|---|"]
+    policies = policy.split(",")
+    if len(policies) == 1:
+        out = ["| task | 50 cm (trained) | 100 cm | 150 cm |", "|---|---|---|---|"]
+        for t in TASKS:
+            cells = [cell(rows[(t, c, policy)].final) if (t, c, policy) in rows else "–" for c in DISTANCES]
+            out.append(f"| {t} | " + " | ".join(cells) + " |")
+        return out
+    out = ["| task | policy | 50 cm | 100 cm | 150 cm | base movement 50 / 100 / 150 cm (m, mean) |", "|---|---|---|---|---|---|"]
     for t in TASKS:
-        cells = [cell(rows[(t, c, policy)].final) if (t, c, policy) in rows else "–"
-                 for c in ("nominal", "distance_100", "distance_150")]
-        out.append(f"| {t} | " + " | ".join(cells) + " |")
+        for p in policies:
+            cells = [rows.get((t, c, p)) for c in DISTANCES]
+            if not any(cells):
+                continue
+            mv = " / ".join(f"{r.movement_mean_m:.2f}" if r and r.movement_mean_m is not None else "–" for r in cells)
+            out.append(f"| {t} | {p} | " + " | ".join(cell(r.final) if r else "–" for r in cells) + f" | {mv} |")
     return out
 
 
@@ -220,7 +235,7 @@ def main() -> None:
     ap.add_argument("--look", type=Path, nargs="+")
     ap.add_argument("--curve", type=Path)
     ap.add_argument("--validation", type=Path, nargs="+", help="evaluation folders of one checkpoint each")
-    ap.add_argument("--policy", default="msa")
+    ap.add_argument("--policy", default="msa", help="the policy of the tables; --distance takes several: msa,act,dp")
     ap.add_argument("--baselines", type=Path, nargs="+",
                     help="baseline sweep folders (runs/baselines-<task>); with --table3 the msa rows come from there")
     args = ap.parse_args()
