@@ -124,10 +124,16 @@ class MotorNormalizer:
 
     @classmethod
     def from_dict(cls, d: dict) -> "MotorNormalizer":
-        mean = np.asarray(d["mean"], dtype=np.float32)
-        std = np.asarray(d["std"], dtype=np.float32)
+        mean = np.asarray(d["mean"], dtype=np.float64)  # checked finite as float32 below, never a silent overflow
+        std = np.asarray(d["std"], dtype=np.float64)
         if mean.shape != std.shape or mean.ndim != 1 or np.any(std <= 0):
             raise ValueError(f"bad motor normalization stats: mean {mean.shape}, std {std.shape} (must be (D,), std > 0)")
+        limit = float(np.finfo(np.float32).max)
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(np.abs(mean) <= limit)
+                and np.all(std <= limit)):
+            raise ValueError("bad motor normalization stats: mean and std must be finite float32 values "
+                             f"(|x| <= {limit:.3g})")
+        mean, std = mean.astype(np.float32), std.astype(np.float32)
         frame = d.get("base_frame", "world")  # checkpoints from before the field: world frame
         if frame not in BASE_FRAMES or (frame == "start" and mean.shape[0] != 13):
             raise ValueError(f"bad motor normalization: base_frame {frame!r} not in {list(BASE_FRAMES)} "

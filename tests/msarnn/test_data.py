@@ -151,6 +151,15 @@ def test_start_frame_round_trips_and_puts_the_first_pose_at_the_origin():
         MotorNormalizer.from_dict({"mean": [0.0] * 13, "std": [1.0] * 13, "base_frame": "odom"})
 
 
+@pytest.mark.parametrize("field,value", [("mean", 1e39), ("std", 1e39), ("mean", float("nan")), ("std", float("inf"))])
+def test_normalization_stats_beyond_float32_are_refused_not_overflowed(field, value):
+    """A checkpoint whose stats do not fit float32 would normalize to inf/nan silently: refused by name."""
+    d = {"mean": [0.0] * 13, "std": [1.0] * 13}
+    d[field] = [value] + d[field][1:]
+    with pytest.raises(ValueError, match="must be finite float32"):
+        MotorNormalizer.from_dict(d)
+
+
 def _with_keypoints(folder, lengths=(12, 9), shift=0.0):
     from conftest import synthetic_episode
     from dataio.dataset import episode_path, load_episode, write_episode
