@@ -96,6 +96,10 @@ def distance_table(run: Path, policy: str) -> list[str]:
             cells = [cell(rows[(t, c, policy)].final) if (t, c, policy) in rows else "–" for c in DISTANCES]
             out.append(f"| {t} | " + " | ".join(cells) + " |")
         return out
+    missing = [p for p in policies if not any(k[2] == p for k in rows)]
+    if missing:
+        raise SystemExit(f"{run}: no records of policy {', '.join(missing)}; "
+                         f"it holds {', '.join(sorted({k[2] for k in rows}))}")
     out = ["| task | policy | 50 cm | 100 cm | 150 cm | base movement 50 / 100 / 150 cm (m, mean) |", "|---|---|---|---|---|---|"]
     for t in TASKS:
         for p in policies:

@@ -58,12 +58,23 @@ COLLECT_FLAGS = (("start_distance", "--start-distance", 0.5), ("start_jitter", "
                  ("tempo", "--tempo", "fixed"), ("stop_jitter", "--stop-jitter", 0.0))
 
 
+def collect_settings(data_dir: str) -> dict:
+    """DATA_DIR's collect.json ({} without one); a damaged one stops the script with its path."""
+    path = Path(data_dir) / "collect.json"
+    if not path.is_file():
+        return {}
+    try:
+        settings = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise SystemExit(f"{path}: not a readable collect.json ({e}); re-collect or remove it")
+    if not isinstance(settings, dict):
+        raise SystemExit(f"{path}: expected a JSON object of collection settings, got {type(settings).__name__}")
+    return settings
+
+
 def collect_command(task: str, n_eps: int, data_dir: str) -> str:
     """The `msarnn collect` line that made DATA_DIR (from its collect.json; the seed-0 default without one)."""
-    settings = {}
-    path = Path(data_dir) / "collect.json"
-    if path.is_file():
-        settings = json.loads(path.read_text())
+    settings = collect_settings(data_dir)
     parts = [f"msarnn collect --task {task} --episodes {n_eps} --seed {settings.get('seed', 0)}"]
     for key, flag, default in COLLECT_FLAGS:
         if key in settings and settings[key] != default:
@@ -179,11 +190,10 @@ def main() -> None:
     optim = (meta.get("train_config") or {}).get("optim") or {}
     data = meta.get("data") or {}
     n_eps = len(data.get("train_episodes", [])) + len(data.get("val_episodes", [])) or 54
-    collect_json = Path(data.get("dir", "")) / "collect.json"
-    placements = json.loads(collect_json.read_text()).get("placements", "fixed") if collect_json.exists() else "fixed"
+    settings = collect_settings(data.get("dir", ""))
+    placements = settings.get("placements", "fixed")
     layout = ("the 3 taught starts crossed with the 3 taught object placements (6 each), each with the task's jitter"
               if placements == "taught" else "taught starts only, objects at their nominal place")
-    settings = json.loads(collect_json.read_text()) if collect_json.exists() else {}
     if float(settings.get("start_jitter", 0.0)) > 0:
         d, j = float(settings.get("start_distance", 0.5)), float(settings["start_jitter"])
         layout += f"; start distance drawn in [{d - j:.2f}, {d + j:.2f}] m per demonstration"

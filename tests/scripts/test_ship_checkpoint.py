@@ -25,3 +25,10 @@ def test_collect_command_reproduces_the_non_default_settings(tmp_path):
 def test_collect_command_without_collect_json_is_the_default_collection(tmp_path):
     assert _ship().collect_command("place_coffee", 54, str(tmp_path)) == \
         "msarnn collect --task place_coffee --episodes 54 --seed 0"
+
+
+def test_a_damaged_collect_json_stops_with_its_path(tmp_path):
+    import pytest
+    (tmp_path / "collect.json").write_text('{"seed": 0, "tempo"')
+    with pytest.raises(SystemExit, match="collect.json: not a readable collect.json"):
+        _ship().collect_command("take_kettle", 54, str(tmp_path))
