@@ -115,11 +115,15 @@ def arm_dims(dim: int) -> tuple[slice, str]:
     return slice(0, dim), f"all {dim} motor dimensions"
 
 
+def _interp_over(x: np.ndarray, param: np.ndarray, n: int) -> np.ndarray:
+    """(T, D) → (n, D): x linearly interpolated at n even samples of its increasing (T,) parameter [0, 1]."""
+    u = np.linspace(0.0, 1.0, n)
+    return np.stack([np.interp(u, param, x[:, d]) for d in range(x.shape[1])], axis=1)
+
+
 def resample(x: np.ndarray, n: int = PHASES) -> np.ndarray:
     """(T, D) → (n, D): linear interpolation over normalized time [0, 1]."""
-    t = np.linspace(0.0, 1.0, len(x))
-    s = np.linspace(0.0, 1.0, n)
-    return np.stack([np.interp(s, t, x[:, d]) for d in range(x.shape[1])], axis=1)
+    return _interp_over(x, np.linspace(0.0, 1.0, len(x)), n)
 
 
 def path_fraction(x: np.ndarray) -> np.ndarray | None:
@@ -137,10 +141,7 @@ def resample_along_path(x: np.ndarray, n: int = PHASES) -> np.ndarray:
     """(T, D) → (n, D): linear interpolation over `path_fraction`, so holds and tempo drop out; a
     path that never moves is resampled over time (`resample`)."""
     s = path_fraction(x)
-    if s is None:
-        return resample(x, n)
-    u = np.linspace(0.0, 1.0, n)
-    return np.stack([np.interp(u, s, x[:, d]) for d in range(x.shape[1])], axis=1)
+    return resample(x, n) if s is None else _interp_over(x, s, n)
 
 
 def phase_to_step(x: np.ndarray, phase: int, n: int = PHASES) -> int:
