@@ -49,6 +49,8 @@ def add_collect(sub) -> None:
     p.add_argument("--placements", default="taught",
                    help="object placements: taught = 3 lateral placements crossed with the 3 starts (default); "
                         "continuous = a seeded uniform draw over the taught range [-5, +5] cm per attempt; "
+                        "wide = the start drawn over the taught starts' range [-15, +15] cm and the object offset over "
+                        "[-10, +10] cm, independently, per attempt; "
                         "fixed = always the nominal place (the layout before 2026-12-15)")
     p.add_argument("--tempo", choices=["fixed", "varied", "cruise", "cruise-set-off"], default="fixed",
                    help="the approach's tempo: fixed (every expert drive alike, default), varied (a seeded drive "

@@ -8,7 +8,9 @@ top), with world seed `episode_seed(seed, a)`. `placements="fixed"` keeps every 
 nominal place (the layout of datasets collected before 2026-12-15); `placements="continuous"` keeps the
 three taught starts but draws each attempt's object offset uniformly over the taught range
 [−5, +5] cm (seeded by the collection seed and the attempt), so no scene cue but the object itself
-tells where it is — the start/placement confound of three discrete placements removed. Each episode also records the
+tells where it is — the start/placement confound of three discrete placements removed; `placements="wide"`
+draws the start too (uniform over the taught starts' range) and the object offset over twice the taught
+range (±10 cm), independently, so the object moves in the image about as far as the starts move the table. Each episode also records the
 image positions of the task's keypoints (`keypoints_px`, twin-only) at every observation. Successful attempts (final stage reached) are written as
 `DIR/episode_{a:06d}.npz` (dataio.dataset, atomic); every attempt — kept or not — is appended to
 `DIR/attempts.jsonl` (flushed) so failures are counted and reported. The dataset is the N
@@ -54,7 +56,10 @@ from studies.scenario import EpisodeSpec
 from sim.tempo import MAX_STOP_OFFSET, Tempo, draw_cruise_tempo, draw_tempo
 
 HORIZON = 150
-PLACEMENTS = ("taught", "fixed", "continuous")
+PLACEMENTS = ("taught", "fixed", "continuous", "wide")
+#: half-width [m] of the object offsets of `placements="wide"`: twice the taught placements' range, so the
+#: object moves in the image about as far as the starts move the scene (docs/model.md, "Placements as wide as the starts")
+WIDE_PLACEMENT = 0.10
 TEMPOS = ("fixed", "varied", "cruise", "cruise-set-off")
 #: the largest --start-jitter [m]. With the default 0.5 m start, ±0.15 keeps it a "50 cm" start; wider
 #: ranges (e.g. 0.6 ± 0.25: drives of 0.35-0.85 m) teach a drive whose length only the images tell, and
@@ -68,11 +73,17 @@ MAX_HORIZON = 2000
 def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
     """(lateral start offset, lateral object offset) [m] of attempt `attempt`: the 3 taught starts crossed
     with 3 taught placements ("taught"), the nominal place ("fixed"), or a uniform draw over the taught
-    placement range seeded by (`seed`, `attempt`) ("continuous")."""
+    placement range seeded by (`seed`, `attempt`) ("continuous"), or both drawn ("wide"): the start
+    uniformly over the taught starts' range [-15, +15] cm and the object offset, independently, over
+    ±`WIDE_PLACEMENT` — the object's place in the image then is not told by the table's."""
     if placements not in PLACEMENTS:
         raise ValueError(f"placements {placements!r}: allowed {list(PLACEMENTS)}")
     n = len(TAUGHT_LATERAL)
     lateral = TAUGHT_LATERAL[attempt % n]
+    if placements == "wide":
+        rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x51DE]))
+        lateral = float(rng.uniform(min(TAUGHT_LATERAL), max(TAUGHT_LATERAL)))
+        return lateral, float(rng.uniform(-WIDE_PLACEMENT, WIDE_PLACEMENT))
     if placements == "taught":
         placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)]
     elif placements == "continuous":

@@ -18,8 +18,13 @@ approach, close on the bar (a friction grip: pads of lateral friction 1.2 on a b
 assist needed), pull the handle along the door's arc about the hinge axis to 85° (planned from the
 hinge pose and the door angle observed when the pull starts; the wrist turns with the door) while the
 base backs off, open, retreat along the gripper axis, and hold. The working base pose is planned from
-the microwave's pose (facing it, the handle at a fixed place in the base frame), so the robot drives
-there from any start (lateral offset, start distance).
+the handle's position alone: the robot keeps its heading and stops with the closed handle at a fixed
+place in its frame, so it drives there from any start (lateral offset, start distance). The grasp
+approaches along the robot's heading too, whatever the microwave's yaw (the bar is a vertical cylinder,
+so any horizontal approach closes on it), and only the pull follows the door's arc. Until 2026-12-22 the
+robot turned to face the microwave: its ±0.2 rad yaw jitter, which 32×64 images barely show, moved
+the working base sideways by up to ±11 cm, and the demonstrations' lateral drive was not a function of
+what the cameras see (docs/model.md, "open_microwave: a working pose the images tell").
 """
 from __future__ import annotations
 
@@ -183,19 +188,25 @@ class OpenMicrowaveExpert(PhaseExpert):
         self.task = task
         super().__init__(ExpertContext(task.world.robot))
 
-    def _grasp_options(self) -> list[np.ndarray]:
-        """TCP poses (4, 4) in the handle frame that grasp the bar: approach along the handle's +x (into
-        the door), fingers closing across the bar; the TCP x axis up along the bar first (from the drive's arm
-        pose the wrist then turns through the pull far from its limits), down as the fallback."""
+    def _grasp_options(self, base_yaw: float) -> list[np.ndarray]:
+        """TCP poses (4, 4) in the handle frame that grasp the bar: the TCP `GRASP_DEPTH` past the bar's
+        axis, approaching along the robot's heading `base_yaw` [rad] (into the door for a microwave that
+        faces the robot square; turned by the microwave's yaw jitter otherwise), fingers closing across
+        the bar; the TCP x axis up along the bar first (from the drive's arm pose the wrist then turns
+        through the pull far from its limits), down as the fallback."""
         depth = GRASP_DEPTH * self.task._scale
-        return [pose([depth, 0.0, 0.0], np.column_stack([[0.0, 0.0, up], [0.0, -up, 0.0], [1.0, 0.0, 0.0]]))
+        p, r = self.task.handle_frame()
+        # the handle frame of a door facing the robot square: its -x points out of the door, along -heading
+        square = rotation_z(base_yaw - heading(r)) @ r
+        local = r.T @ square  # (3, 3) that square frame seen from the handle frame
+        return [pose(local[:, 0] * depth, local @ np.column_stack([[0.0, 0.0, up], [0.0, -up, 0.0], [1.0, 0.0, 0.0]]))
                 for up in (1.0, -1.0)]
 
-    def _work_base(self) -> np.ndarray:
-        """(3,) base (x, y, yaw) facing the microwave with the closed handle at WORK_OFFSET in the base frame."""
-        p, r = self.task.handle_frame(0.0)
-        yaw = heading(r)
-        return np.array([*(p[:2] - rotation_z(yaw)[:2, :2] @ np.asarray(WORK_OFFSET)), yaw])
+    def _work_base(self, base_yaw: float) -> np.ndarray:
+        """(3,) base (x, y, yaw): the robot's heading `base_yaw` kept, the closed handle at WORK_OFFSET in
+        the base frame — a function of the handle's position, not of the microwave's yaw."""
+        p, _ = self.task.handle_frame(0.0)
+        return np.array([*(p[:2] - rotation_z(base_yaw)[:2, :2] @ np.asarray(WORK_OFFSET)), base_yaw])
 
     def phases(self) -> list:
         task = self.task
@@ -206,11 +217,11 @@ class OpenMicrowaveExpert(PhaseExpert):
             return pose(p, r) @ plan["grasp"] @ pose([0.0, 0.0, -back])
 
         def drive(ctx, q):
-            base = self._work_base()
+            base = self._work_base(float(q[BASE_YAW]))
             q_at = with_base(q, base)
             p, r = task.handle_frame()
             back = pose([0.0, 0.0, -PREGRASP_BACK * task._scale])
-            for g in self._grasp_options():  # the first that IK reaches
+            for g in self._grasp_options(float(q[BASE_YAW])):  # the first that IK reaches
                 sol, ok = ctx.ik(pose(p, r) @ g @ back, q_at)
                 if ok:
                     break

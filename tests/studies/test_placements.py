@@ -34,11 +34,24 @@ def test_continuous_placements_are_seeded_uniform_draws_over_the_taught_range():
     assert layout != [attempt_layout(a, "continuous", seed=1) for a in range(54)]
 
 
+def test_wide_layouts_draw_start_and_placement_independently_over_wider_ranges():
+    from studies.collect import WIDE_PLACEMENT
+
+    layout = np.array([attempt_layout(a, "wide", seed=0) for a in range(200)])
+    starts, places = layout[:, 0], layout[:, 1]
+    assert starts.min() >= min(TAUGHT_LATERAL) and starts.max() <= max(TAUGHT_LATERAL)
+    assert np.abs(places).max() <= WIDE_PLACEMENT and np.abs(places).max() > max(TAUGHT_PLACEMENT)  # past the taught range
+    assert len(set(starts.round(6))) == 200 and len(set(places.round(6))) == 200  # continuous draws
+    assert abs(np.corrcoef(starts, places)[0, 1]) < 0.2  # independent: the table does not tell where the object is
+    assert (layout == np.array([attempt_layout(a, "wide", seed=0) for a in range(200)])).all()
+    assert not (layout == np.array([attempt_layout(a, "wide", seed=1) for a in range(200)])).all()
+
+
 def test_collect_names_the_allowed_placements(tmp_path):
     from dataio.errors import InputError
     from studies.collect import collect
 
-    with pytest.raises(InputError, match="continuous"):
+    with pytest.raises(InputError, match="continuous.*wide"):
         collect("take_kettle", 1, tmp_path / "d", placements="random", quiet=True)
 
 

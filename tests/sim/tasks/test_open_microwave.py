@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from robot_hal.interface import BASE_YAW
 from sim.experts import pose, with_base, with_fingers
 from sim.tasks import TaskConfig
 from sim.tasks.open_microwave import OpenMicrowave
@@ -33,9 +34,10 @@ def _robot_at_handle(world: World, opening: float) -> None:
     """Teleport the robot to the working pose with the TCP on the handle bar, fingers at `opening` each."""
     task = world.task
     expert = task.make_expert()
-    q = with_base(task.start_pose(), expert._work_base())
+    yaw = float(task.start_pose()[BASE_YAW])
+    q = with_base(task.start_pose(), expert._work_base(yaw))
     p, r = task.handle_frame()
-    sol, ok = expert.ctx.ik(pose(p, r) @ expert._grasp_options()[0], q)
+    sol, ok = expert.ctx.ik(pose(p, r) @ expert._grasp_options(yaw)[0], q)
     assert ok
     world.robot.reset(with_fingers(sol, opening))
     world.client.performCollisionDetection()
@@ -107,3 +109,37 @@ def test_yaw_and_position_are_randomized_from_the_seed():
                            task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0))) as w:
         _, r = w.task.handle_frame(0.0)
         np.testing.assert_allclose(r, np.eye(3), atol=1e-9)  # no yaw jitter: the door faces the robot
+
+
+def test_working_pose_and_approach_follow_the_handle_not_the_microwave_yaw():
+    """The expert's drive is a function of what the cameras see: two microwaves whose handles stand at the
+    same place but whose yaws differ by the whole ±0.2 rad jitter give the same working base pose and the
+    same approach direction (the bar is a vertical cylinder); the handle's place moves the base one for one."""
+    worlds = {}
+    for yaw in (-0.2, 0.2):
+        w = World(WorldConfig(task="open_microwave", seed=0, render=False,
+                              task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0)))
+        w.reset()
+        task = w.task
+        p, _ = task.handle_frame(0.0)
+        pos, _ = task.client.getBasePositionAndOrientation(task.body_id)
+        task.client.resetBasePositionAndOrientation(task.body_id, pos, task.client.getQuaternionFromEuler([0, 0, yaw]))
+        moved, _ = task.handle_frame(0.0)  # turning about the footprint moves the handle: put it back in place
+        task.client.resetBasePositionAndOrientation(task.body_id, np.array(pos) + p - moved,
+                                                    task.client.getQuaternionFromEuler([0, 0, yaw]))
+        worlds[yaw] = w
+    bases, approaches = [], []
+    for yaw, w in worlds.items():
+        expert, p_r = w.task.make_expert(), w.task.handle_frame()
+        base = expert._work_base(0.0)
+        grasp = pose(*p_r) @ expert._grasp_options(0.0)[0]
+        bases.append(base)
+        approaches.append(grasp[:3, 2])
+        assert base[2] == 0.0  # the robot keeps its heading
+        np.testing.assert_allclose(grasp[:3, 2], [1.0, 0.0, 0.0], atol=1e-9)  # along the heading, into the door
+        w.close()
+    np.testing.assert_allclose(bases[0], bases[1], atol=1e-9)
+    with World(WorldConfig(task="open_microwave", seed=0, render=False,
+                           task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0, object_offset=(0.0, 0.05)))) as w:
+        shifted = w.task.make_expert()._work_base(0.0)
+    np.testing.assert_allclose(shifted[:2] - bases[0][:2], [0.0, 0.05], atol=1e-6)
