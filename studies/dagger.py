@@ -18,7 +18,9 @@ free, so each attempt a:
      every R_t follows an expert action (msarnn.data masks the targets before `label_from`).
 The output folder is the aggregate dataset D ∪ D_1: the demonstrations of `--demos` (hard links,
 or copies across file systems, under their own names) plus the kept DAgger episodes
-`episode_{100000 + a:06d}.npz`. Disturbances never enter it: the nominal condition only, as in
+`episode_{100000 + a:06d}.npz` — or, for a round whose `--demos` is an earlier round's aggregate (a second
+DAgger round), `episode_{200000 + a:06d}.npz` and so on (`round_offset`), so no round replaces another's
+episodes. Disturbances never enter it: the nominal condition only, as in
 collection. Resumable like `msarnn collect`: attempts are logged to `dagger_attempts.jsonl` (flushed),
 and a restart with the same arguments skips what is recorded. World seeds: `episode_seed(seed, 100000 + a)`
 (studies.collect) with the dagger seed (default 1, so the worlds differ from the demonstrations' seed 0).
@@ -127,7 +129,15 @@ def _link_demos(files: list[Path], out: Path) -> int:
     return len(files)
 
 
-def _recorded(out: Path) -> dict[int, bool]:
+def round_offset(files: list[Path]) -> int:
+    """The episode index of attempt 0 of a round aggregated onto `files`: DAGGER_OFFSET for a round on
+    demonstrations, the next multiple of DAGGER_OFFSET past the highest index already there for a round
+    on an earlier round's aggregate (round 2 writes episode_2000xx, never over round 1's episode_1000xx)."""
+    highest = max((int(f.stem.rsplit("_", 1)[1]) for f in files), default=-1)
+    return DAGGER_OFFSET * max(1, highest // DAGGER_OFFSET + 1)
+
+
+def _recorded(out: Path, offset: int = DAGGER_OFFSET) -> dict[int, bool]:
     done: dict[int, bool] = {}
     log = out / ATTEMPTS_FILE
     if log.exists():
@@ -140,7 +150,7 @@ def _recorded(out: Path) -> dict[int, bool]:
     for a, ok in list(done.items()):
         if ok:
             try:
-                load_episode(episode_path(out, DAGGER_OFFSET + a))
+                load_episode(episode_path(out, offset + a))
             except DatasetError:
                 done.pop(a)  # logged as kept but its file is gone or broken: run it again
     return done
@@ -171,6 +181,9 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     demo_settings = demos / SETTINGS_FILE
     settings = {"task": task, "policy": str(policy), "demos": str(demos.resolve()), "seed": seed,
                 "takeover": [lo, hi], "start_distance": start_distance, "horizon": HORIZON}
+    offset = round_offset(sorted(demos.glob("episode_*.npz")))  # an empty folder is named by _check_demos below
+    if offset != DAGGER_OFFSET:  # a later round; a first round's settings stay as they were written
+        settings["first_index"] = offset
     from studies.provenance import policy_fingerprint
 
     fingerprints = {"policy": policy_fingerprint(str(policy)), "expert": policy_fingerprint("expert")}
@@ -198,15 +211,15 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
         shutil.copy2(demo_settings, out / SETTINGS_FILE)
     atomic_write_text(sfile, json.dumps(settings | {"fingerprints": fingerprints}, indent=2))
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[dagger] {line}", file=sys.stderr))
-    done = _recorded(out)
+    done = _recorded(out, offset)
     kept = lambda: sum(done.values())  # noqa: E731
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
     bar = progress(episodes, f"dagger {task}", initial=min(kept(), episodes), unit="ep", disable=quiet)
     t0 = time.perf_counter()
 
     def make_attempt(a: int) -> Attempt:
-        lateral, placement, k = dagger_layout(a, seed, (lo, hi))
-        index = DAGGER_OFFSET + a
+        lateral, placement, k = dagger_layout(offset - DAGGER_OFFSET + a, seed, (lo, hi))  # a later round: other layouts
+        index = offset + a
         meta = {"source": "dagger", "learner": str(policy), "label_from": k + 1, "takeover_step": k,
                 "lateral_offset": lateral, "object_offset": placement, "condition": "nominal"}
         return Attempt(a, attempt_spec(task, index, seed, start_distance, lateral, placement),

@@ -63,6 +63,30 @@ def test_a_round_aggregates_demos_and_takeovers_and_resumes(tmp_path):
     assert json.loads((out / "dagger.json").read_text())["seed"] == 4
 
 
+@pytest.mark.slow
+def test_a_second_round_on_the_first_rounds_aggregate_keeps_its_takeovers(tmp_path):
+    """A second round's --demos is the first round's aggregate: it writes episode_2000xx with layouts and
+    worlds of its own, and the first round's episode_1000xx stay (they were once overwritten in place)."""
+    from studies.dagger import round_offset
+
+    demos, agg1, agg2 = tmp_path / "demos", tmp_path / "agg1", tmp_path / "agg2"
+    assert collect("take_kettle", 1, demos, seed=3, quiet=True)["kept"] == 1
+    dagger("take_kettle", "expert", demos, 1, agg1, seed=4, takeover=(5, 8), quiet=True)
+    first = load_episode(episode_path(agg1, DAGGER_OFFSET))
+    assert round_offset(list_episodes(agg1)) == 2 * DAGGER_OFFSET
+    s = dagger("take_kettle", "expert", agg1, 1, agg2, seed=4, takeover=(5, 8), quiet=True)
+    assert s["dagger_kept"] == 1 and s["demonstrations"] == 2, s
+    assert [f.name for f in list_episodes(agg2)] == ["episode_000000.npz", episode_path(agg2, DAGGER_OFFSET).name,
+                                                      episode_path(agg2, 2 * DAGGER_OFFSET).name]
+    kept = load_episode(episode_path(agg2, DAGGER_OFFSET))
+    assert kept.meta == first.meta and np.array_equal(kept.motor, first.motor)  # round 1's takeover untouched
+    second = load_episode(episode_path(agg2, 2 * DAGGER_OFFSET))
+    assert second.meta["lateral_offset"] != first.meta["lateral_offset"]  # a layout of its own
+    assert json.loads((agg2 / "dagger.json").read_text())["first_index"] == 2 * DAGGER_OFFSET
+    again = dagger("take_kettle", "expert", agg1, 1, agg2, seed=4, takeover=(5, 8), quiet=True)
+    assert again["dagger_kept"] == 1  # resumes: nothing re-run
+
+
 @pytest.mark.parametrize("kwargs, words", [
     ({"task": "fly"}, "--task 'fly'"),
     ({"episodes": 0}, "--episodes 0"),
