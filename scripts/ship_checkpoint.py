@@ -192,8 +192,22 @@ def main() -> None:
     n_eps = len(data.get("train_episodes", [])) + len(data.get("val_episodes", [])) or 54
     settings = collect_settings(data.get("dir", ""))
     placements = settings.get("placements", "fixed")
-    layout = ("the 3 taught starts crossed with the 3 taught object placements (6 each), each with the task's jitter"
-              if placements == "taught" else "taught starts only, objects at their nominal place")
+    layout = {"taught": "the 3 taught starts crossed with the 3 taught object placements (6 each), each with the task's jitter",
+              "continuous": "the 3 taught starts, object offsets drawn uniformly in [-5, +5] cm, each with the task's jitter",
+              "wide": ("starts drawn uniformly in [-15, +15] cm and object offsets, independently, in [-10, +10] cm "
+                       "(`--placements wide`), each with the task's jitter"),
+              }.get(placements, "taught starts only, objects at their nominal place")
+    dagger_file = Path(data.get("dir", "")) / "dagger.json"
+    if data.get("dir") and dagger_file.is_file():  # an aggregate of `msarnn dagger`: say what it holds
+        names = [*data.get("train_episodes", []), *data.get("val_episodes", [])]
+        relabelled = sum(1 for n in names if int(Path(n).stem.rsplit("_", 1)[-1]) >= 100_000)
+        try:
+            takeover = json.loads(dagger_file.read_text()).get("takeover")
+        except (OSError, json.JSONDecodeError):
+            takeover = None
+        n_eps -= relabelled
+        layout += (f"; plus {relabelled} DAgger episodes of `msarnn dagger` (the learner drives, the expert takes over "
+                   f"at a step in {takeover} and its actions from there are the targets; random starts and placements)")
     if float(settings.get("start_jitter", 0.0)) > 0:
         d, j = float(settings.get("start_distance", 0.5)), float(settings["start_jitter"])
         layout += f"; start distance drawn in [{d - j:.2f}, {d + j:.2f}] m per demonstration"
