@@ -23,7 +23,9 @@ moves above the handle; descend onto the handle top-down (gripper yaw across the
 of the two mirror choices that is reached sooner); close; lift; carry the cup above the coaster
 (from the cup-in-hand pose measured after the lift, so the cup's centre lands on the coaster's,
 upright); lower until the cup nearly touches; open; retreat upwards. Each phase plans from the
-poses observed when it starts.
+poses observed when it starts. Reset with the cup already in hand (a DAgger takeover after the
+learner's grasp), it lifts the cup clear of the table and carries on from the carry: the expert
+relabels the learner's carry and placement too, not only its reach.
 """
 from __future__ import annotations
 
@@ -59,6 +61,7 @@ PRECISE_RADIUS = 0.02  # m
 GRASP_BELOW_TOP = 0.022  # m, TCP this far below the handle's top (the palm clears the cup's rim)
 WORK_X = 0.0  # base x of the working pose
 SQUEEZE = 0.005  # m, the closing target lies this far inside the handle's faces (firm squeeze)
+LIFT_CLEARANCE = 0.08  # m, the held cup's bottom above the table before a carry that starts from a takeover
 
 
 def tilt_deg(rotation: np.ndarray) -> float:
@@ -150,11 +153,23 @@ class PlaceCoffeeExpert(PhaseExpert):
         return cup_goal @ np.linalg.inv(cup_in_tcp)
 
     # ------------------------------------------------------------------ phases
+    def lift_clear(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
+        """TCP pose (4, 4) that lifts the held cup until its bottom is LIFT_CLEARANCE m above the table
+        (no higher than it is already)."""
+        t = self.task
+        cup = body_pose(t.client, t.cup_id)
+        bottom = cup[2, 3] - t.scale * CUP_HEIGHT / 2 - t.world.table.center[2]
+        return translated(ctx.tcp_pose(q), dz=max(0.0, LIFT_CLEARANCE - bottom))
+
     def phases(self):
         t = self.task
+        if t.assist.is_holding(t.cup_id):  # reset with the cup in hand (a DAgger takeover): lift, carry, place
+            grasp = [CartesianMove("lift", self.lift_clear, speed=0.15)]
+        else:
+            grasp = top_down_grasp(self.grasp_candidates, WORK_X, max(0.0, HANDLE_HALF_THICKNESS * t.scale - SQUEEZE),
+                                   lambda: t.assist.is_holding(t.cup_id), lift_dz=0.08, lift_speed=0.15)
         return [
-            *top_down_grasp(self.grasp_candidates, WORK_X, max(0.0, HANDLE_HALF_THICKNESS * t.scale - SQUEEZE),
-                            lambda: t.assist.is_holding(t.cup_id), lift_dz=0.08, lift_speed=0.15),
+            *grasp,
             CartesianMove("carry", lambda ctx, q: self.place_pose(ctx, 0.04), speed=0.2),
             CartesianMove("lower", lambda ctx, q: self.place_pose(ctx, 0.003), speed=0.08),
             GripperMove("open", 0.03, speed=0.8),

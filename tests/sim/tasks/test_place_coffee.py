@@ -72,3 +72,25 @@ def test_seeded_layout_differs_between_seeds():
             poses.append((w.task.initial["cup_xy"], w.task.initial["coaster_xy"], w.task.initial["cup_yaw"]))
     assert not np.allclose(poses[0][0], poses[1][0])
     assert not np.allclose(poses[0][1], poses[1][1])
+
+
+def test_an_expert_reset_with_the_cup_in_hand_lifts_carries_and_places_it():
+    """A DAgger takeover after the learner's grasp: the expert, reset with the cup held, does not start
+    over from the drive (which opens the fingers and drops the cup) but lifts, carries and places it."""
+    from sim.episode import run_task_episode
+    from studies.dagger import TakeoverPolicy
+
+    def held_steps():
+        with World(WorldConfig(task="place_coffee", seed=2, render=False)) as w:
+            held = []
+            run_task_episode(w, w.task.make_expert(), 150,
+                             on_step=lambda t, *a: held.append(w.task.assist.is_holding(w.task.cup_id)))
+            return held
+    held = held_steps()
+    k = held.index(True) + 3  # three steps into the lift
+    with World(WorldConfig(task="place_coffee", seed=2, render=False)) as w:
+        taker = TakeoverPolicy(w.task.make_expert(), w.task.make_expert(), k)
+        phases = []
+        ep = run_task_episode(w, taker, 150, on_step=lambda t, *a: phases.append(taker.expert.phase))
+        assert phases[k] == "lift" and "drive" not in phases[k:] and "close" not in phases[k:]
+        assert ep.flags[-1].all()  # coarse and precise: placed upright on the coaster's centre
