@@ -17,7 +17,10 @@ The expert (`OpenMicrowaveExpert`): drive to the working pose, pre-grasp in fron
 approach, close on the bar (a friction grip: pads of lateral friction 1.2 on a bar of 1.2; no grasp
 assist needed), pull the handle along the door's arc about the hinge axis to 85° (planned from the
 hinge pose and the door angle observed when the pull starts; the wrist turns with the door) while the
-base backs off, open, retreat along the gripper axis, and hold. The working base pose is planned from
+base backs off, open, retreat along the gripper axis, and hold. Reset with the TCP already at the
+handle (a DAgger takeover after the learner's reach), it opens, centres the bar between the pads
+from where it is, closes and pulls: the expert relabels the learner's grasp and pull, not only its
+approach. The working base pose is planned from
 the handle's position alone: the robot keeps its heading and stops with the closed handle at a fixed
 place in its frame, so it drives there from any start (lateral offset, start distance). The grasp
 approaches along the robot's heading too, whatever the microwave's yaw (the bar is a vertical cylinder,
@@ -229,9 +232,23 @@ class OpenMicrowaveExpert(PhaseExpert):
             plan["grasp"] = g
             return with_fingers(sol, PREGRASP_OPENING * task._scale)
 
+        def regrasp(ctx, q):  # reset with the TCP already at the handle: the grasp reached from here
+            for g in self._grasp_options(float(q[BASE_YAW])):
+                p, r = task.handle_frame()
+                _, ok = ctx.ik(pose(p, r) @ g, q)
+                if ok:
+                    break
+            plan["grasp"] = g
+            return handle_world(ctx, q, 0.0)
+
+        if task.tcp_at_handle():  # a DAgger takeover at the handle: open, centre the bar between the pads, pull
+            reach = [GripperMove("open", PREGRASP_OPENING * task._scale, speed=0.9),
+                     CartesianMove("approach", regrasp, speed=0.15)]
+        else:
+            reach = [JointMove("drive", drive, speed=0.85),
+                     CartesianMove("approach", lambda ctx, q: handle_world(ctx, q, 0.0), speed=0.15)]
         return [
-            JointMove("drive", drive, speed=0.85),
-            CartesianMove("approach", lambda ctx, q: handle_world(ctx, q, 0.0), speed=0.15),
+            *reach,
             GripperMove("close", 0.0, speed=0.9),
             Hold("squeeze", 2),
             ArcPull("pull", task, lambda: plan["grasp"], PULL_ANGLE, PULL_BASE_SHIFT),

@@ -143,3 +143,23 @@ def test_working_pose_and_approach_follow_the_handle_not_the_microwave_yaw():
                            task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0, object_offset=(0.0, 0.05)))) as w:
         shifted = w.task.make_expert()._work_base(0.0)
     np.testing.assert_allclose(shifted[:2] - bases[0][:2], [0.0, 0.05], atol=1e-6)
+
+
+def test_an_expert_reset_at_the_handle_regrasps_and_pulls_the_door_open():
+    """A DAgger takeover after the learner's reach: reset with the TCP at the handle, the expert does not
+    drive back to the working pose but opens, centres the bar between the pads, closes and pulls."""
+    from sim.episode import run_task_episode
+    from studies.dagger import TakeoverPolicy
+
+    def first_at_handle():
+        with World(WorldConfig(task="open_microwave", seed=2, render=False)) as w:
+            at = []
+            run_task_episode(w, w.task.make_expert(), 150, on_step=lambda t, *a: at.append(w.task.tcp_at_handle()))
+            return at.index(True)
+    k = first_at_handle() + 1
+    with World(WorldConfig(task="open_microwave", seed=2, render=False)) as w:
+        taker = TakeoverPolicy(w.task.make_expert(), w.task.make_expert(), k)
+        phases = []
+        ep = run_task_episode(w, taker, 150, on_step=lambda t, *a: phases.append(taker.expert.phase))
+        assert phases[k] == "open" and "drive" not in phases[k:] and "pull" in phases[k:]
+        assert ep.flags[-1].all()  # inserted and pulled past 60 degrees
