@@ -200,7 +200,9 @@ def main() -> None:
     dagger_file = Path(data.get("dir", "")) / "dagger.json"
     if data.get("dir") and dagger_file.is_file():  # an aggregate of `msarnn dagger`: say what it holds
         names = [*data.get("train_episodes", []), *data.get("val_episodes", [])]
-        relabelled = sum(1 for n in names if int(Path(n).stem.rsplit("_", 1)[-1]) >= 100_000)
+        from dataio.dataset import read_meta
+
+        relabelled = sum(1 for n in names if read_meta(Path(data["dir"]) / n).get("source") == "dagger")
         try:
             takeover = json.loads(dagger_file.read_text()).get("takeover")
         except (OSError, json.JSONDecodeError):

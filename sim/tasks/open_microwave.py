@@ -20,8 +20,7 @@ hinge pose and the door angle observed when the pull starts; the wrist turns wit
 base backs off, open, retreat along the gripper axis, and hold. Reset with the TCP already at the
 handle (a DAgger takeover after the learner's reach), it opens, centres the bar between the pads
 from where it is, closes and pulls: the expert relabels the learner's grasp and pull, not only its
-approach. The working base pose is planned from
-the handle's position alone: the robot keeps its heading and stops with the closed handle at a fixed
+approach. The working base pose is planned from the handle's position alone: the robot keeps its heading and stops with the closed handle at a fixed
 place in its frame, so it drives there from any start (lateral offset, start distance). The grasp
 approaches along the robot's heading too, whatever the microwave's yaw (the bar is a vertical cylinder,
 so any horizontal approach closes on it), and only the pull follows the door's arc. Until 2026-12-22 the
@@ -219,26 +218,22 @@ class OpenMicrowaveExpert(PhaseExpert):
             p, r = task.handle_frame()
             return pose(p, r) @ plan["grasp"] @ pose([0.0, 0.0, -back])
 
-        def drive(ctx, q):
-            base = self._work_base(float(q[BASE_YAW]))
-            q_at = with_base(q, base)
-            p, r = task.handle_frame()
-            back = pose([0.0, 0.0, -PREGRASP_BACK * task._scale])
-            for g in self._grasp_options(float(q[BASE_YAW])):  # the first that IK reaches
-                sol, ok = ctx.ik(pose(p, r) @ g @ back, q_at)
+        def first_reached(ctx, q, q_from, back):  # the first grasp option IK reaches `back` m before, from q_from
+            handle = pose(*task.handle_frame())
+            for g in self._grasp_options(float(q[BASE_YAW])):
+                sol, ok = ctx.ik(handle @ g @ pose([0.0, 0.0, -back]), q_from)
                 if ok:
                     break
-            ctx.ik_failures += 0 if ok else 1
             plan["grasp"] = g
+            return sol, ok
+
+        def drive(ctx, q):
+            sol, ok = first_reached(ctx, q, with_base(q, self._work_base(float(q[BASE_YAW]))), PREGRASP_BACK * task._scale)
+            ctx.ik_failures += 0 if ok else 1
             return with_fingers(sol, PREGRASP_OPENING * task._scale)
 
         def regrasp(ctx, q):  # reset with the TCP already at the handle: the grasp reached from here
-            for g in self._grasp_options(float(q[BASE_YAW])):
-                p, r = task.handle_frame()
-                _, ok = ctx.ik(pose(p, r) @ g, q)
-                if ok:
-                    break
-            plan["grasp"] = g
+            first_reached(ctx, q, q, 0.0)
             return handle_world(ctx, q, 0.0)
 
         if task.tcp_at_handle():  # a DAgger takeover at the handle: open, centre the bar between the pads, pull
