@@ -64,6 +64,10 @@ def add_collect(sub) -> None:
     p.add_argument("--stop-jitter", type=number(0.0, 0.1, " m"), default=0.0,
                    help="with a cruise: where the base stops drawn in ± this along its way per demonstration "
                         "(default 0; the approach then makes up for it, as after a teleoperator's stop)")
+    p.add_argument("--object-jitter", type=number(0.0, 0.10, " m"), default=None,
+                   help="each task object's (x, y) drawn in ± this around its place (default: the task's nominal "
+                        "0.03, as the scenario files' nominal condition); wider makes the object's depth something "
+                        "only the images tell")
     p.add_argument("--horizon", type=count(1, 2000), default=150,
                    help="control steps per episode (default 150; longer drives need more: 250 covers 0.85 m starts)")
     p.set_defaults(func=_cmd_collect)
@@ -74,7 +78,8 @@ def _cmd_collect(args) -> int:
 
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
-                      start_jitter=args.start_jitter, horizon=args.horizon, stop_jitter=args.stop_jitter)
+                      start_jitter=args.start_jitter, horizon=args.horizon, stop_jitter=args.stop_jitter,
+                      object_jitter=args.object_jitter)
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

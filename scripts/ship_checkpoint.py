@@ -55,7 +55,8 @@ REDUCTIONS["act_ap"] = REDUCTIONS["act"].replace(
 # collect.json settings and their `msarnn collect` flags, with the defaults a flag is left out at
 COLLECT_FLAGS = (("start_distance", "--start-distance", 0.5), ("start_jitter", "--start-jitter", 0.0),
                  ("horizon", "--horizon", 150), ("placements", "--placements", "taught"),
-                 ("tempo", "--tempo", "fixed"), ("stop_jitter", "--stop-jitter", 0.0))
+                 ("tempo", "--tempo", "fixed"), ("stop_jitter", "--stop-jitter", 0.0),
+                 ("object_jitter", "--object-jitter", None))
 
 
 def collect_settings(data_dir: str) -> dict:
@@ -213,6 +214,8 @@ def main() -> None:
     if float(settings.get("start_jitter", 0.0)) > 0:
         d, j = float(settings.get("start_distance", 0.5)), float(settings["start_jitter"])
         layout += f"; start distance drawn in [{d - j:.2f}, {d + j:.2f}] m per demonstration"
+    if settings.get("object_jitter") is not None:
+        layout += f"; each task object's (x, y) drawn in ±{float(settings['object_jitter']) * 100:.0f} cm (the scenario files' nominal: ±3 cm)"
     if settings.get("tempo", "fixed") != "fixed":
         layout += f"; tempo `{settings['tempo']}` (docs/datasets.md)"
     kw = float(optim.get("keypoint_weight", 0.0))

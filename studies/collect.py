@@ -68,6 +68,10 @@ MAX_START_JITTER = 0.35
 #: a jittered start range stays below this [m]: the 100 and 150 cm distance studies' starts never in training data
 MAX_JITTERED_START = 0.9
 MAX_HORIZON = 2000
+#: the largest --object-jitter [m]: each task object's (x, y) drawn in ± this around its place (the
+#: scenario files' nominal is TaskConfig's 0.03); wider draws make the object's depth in the scene
+#: something only the images tell (docs/model.md, "The object's depth")
+MAX_OBJECT_JITTER = 0.10
 
 
 def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
@@ -113,13 +117,15 @@ def package_version() -> str:
 
 
 def attempt_spec(task: str, index: int, seed: int, start_distance: float, lateral: float, placement: float,
-                 horizon: int = HORIZON) -> EpisodeSpec:
-    """The episode of attempt `index` as a scenario episode: the task's nominal jitter, world seed
+                 horizon: int = HORIZON, object_jitter: float | None = None) -> EpisodeSpec:
+    """The episode of attempt `index` as a scenario episode: the task's nominal jitter (or
+    `object_jitter` [m], the half-width of each task object's (x, y) draw), world seed
     `episode_seed(seed, index)`, the given lateral start and object offset [m]."""
     nominal = TaskConfig()
+    jitter = nominal.position_jitter if object_jitter is None else float(object_jitter)
     return EpisodeSpec(scenario="collect", label="nominal", task=task, episode=index, seed=episode_seed(seed, index),
                        horizon=horizon, start_distance=start_distance, lateral_offset=lateral, start_kind="range",
-                       start_index=-1, position_jitter=nominal.position_jitter, yaw_jitter=nominal.yaw_jitter,
+                       start_index=-1, position_jitter=jitter, yaw_jitter=nominal.yaw_jitter,
                        size_scale=nominal.size_scale, placement=placement)
 
 
@@ -296,8 +302,10 @@ def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
             placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
-            horizon: int = HORIZON, stop_jitter: float = 0.0) -> dict:
+            horizon: int = HORIZON, stop_jitter: float = 0.0, object_jitter: float | None = None) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict.
+    `object_jitter` [m]: the half-width of each task object's (x, y) draw (None: the task's nominal, as
+    the scenario files' nominal condition).
     `horizon`: control steps per episode (longer drives need more than the default 150; an attempt
     the expert does not finish inside it fails and is not kept). `stop_jitter` [m]: a cruise's stop
     offset is drawn in ±this per attempt (sim.tempo; cruise tempos only)."""
@@ -333,6 +341,9 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if stop_jitter > 0 and not tempo.startswith("cruise"):
         raise InputError(f"--stop-jitter {stop_jitter} with --tempo {tempo}: allowed only with a cruise "
                          f"(--tempo cruise or cruise-set-off)")
+    if object_jitter is not None and (isinstance(object_jitter, bool) or not isinstance(object_jitter, (int, float))
+                                      or not 0 <= object_jitter <= MAX_OBJECT_JITTER):
+        raise InputError(f"--object-jitter {object_jitter!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
         TaskConfig(start_distance=start_distance + start_jitter)
@@ -346,6 +357,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         settings |= {"tempo": tempo, "start_jitter": float(start_jitter)}
     if stop_jitter > 0:
         settings["stop_jitter"] = float(stop_jitter)
+    if object_jitter is not None:
+        settings["object_jitter"] = float(object_jitter)
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -353,7 +366,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             old = json.loads(sfile.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
-        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter") if isinstance(old, dict) and k in old and k not in settings)]
+        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter", "object_jitter") if isinstance(old, dict) and k in old and k not in settings)]
         if not isinstance(old, dict) or {k: old.get(k) for k in keys} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
         then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
@@ -365,7 +378,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
     make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon,
-                                  float(stop_jitter))
+                                  float(stop_jitter), None if object_jitter is None else float(object_jitter))
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -432,12 +445,14 @@ def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
-                   start_jitter: float = 0.0, horizon: int = HORIZON, stop_jitter: float = 0.0) -> Callable[[int], Attempt]:
+                   start_jitter: float = 0.0, horizon: int = HORIZON, stop_jitter: float = 0.0,
+                   object_jitter: float | None = None) -> Callable[[int], Attempt]:
     varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
 
     def make_attempt(a: int) -> Attempt:
         distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter, stop_jitter)
-        spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon)
+        spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon,
+                            object_jitter=object_jitter)
         meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}
         return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),
                        policy="expert" if pace.fixed else PacedExpert(pace), log=meta)

@@ -129,3 +129,26 @@ def test_horizon_is_a_collection_setting(tmp_path):
         with pytest.raises(ValueError, match=r"--horizon .*: allowed an integer 1 .. 2000"):
             collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, horizon=bad)
     assert not (tmp_path / "x").exists()
+
+
+def test_object_jitter_widens_each_objects_draw_and_is_recorded(tmp_path):
+    """--object-jitter: the attempts' task objects are drawn over ± that half-width (the settings and
+    each episode's task settings say so); the default is the scenario files' nominal; out of range is
+    refused with the allowed range."""
+    from studies.collect import attempt_spec, _attempt_maker
+    from sim.tasks.base import TaskConfig
+
+    assert attempt_spec(TASK, 0, 1, 0.5, 0.0, 0.0).position_jitter == TaskConfig().position_jitter
+    assert attempt_spec(TASK, 0, 1, 0.5, 0.0, 0.0, object_jitter=0.06).position_jitter == 0.06
+    wide = _attempt_maker(TASK, tmp_path, 3, 0.5, "taught", object_jitter=0.06)
+    assert all(wide(a).spec.position_jitter == 0.06 for a in range(5))
+    assert [wide(a).spec.seed for a in range(5)] == [_attempt_maker(TASK, tmp_path, 3, 0.5, "taught")(a).spec.seed
+                                                     for a in range(5)]  # the same worlds, only the draw's width differs
+    summary = collect(TASK, 1, tmp_path / "d", workers=1, seed=3, quiet=True, object_jitter=0.06)
+    assert summary["kept"] == 1, summary
+    assert json.loads((tmp_path / "d" / "collect.json").read_text())["object_jitter"] == 0.06
+    assert load_episode(list_episodes(tmp_path / "d")[0]).meta["task_settings"]["position_jitter"] == 0.06
+    with pytest.raises(ValueError, match="holds a collection made with"):
+        collect(TASK, 1, tmp_path / "d", workers=1, seed=3, quiet=True)   # the nominal jitter: another collection
+    with pytest.raises(ValueError, match=r"--object-jitter 0.2: allowed 0 .. 0.1 m"):
+        collect(TASK, 1, tmp_path / "x", seed=3, quiet=True, object_jitter=0.2)
