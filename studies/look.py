@@ -16,6 +16,9 @@
    q^B is the expert's demonstration for B. A blind policy gives ratio 0 exactly; a policy that
    moves as the expert would gives ratio ≈ 1 and direction ≈ 1. Steps: until either demonstration
    first touches the object (its first stage flag), at most `max_steps`.
+   Measured twice: with the objects moved sideways (`axis="lateral"`, the summary) and moved in depth,
+   towards or away from the robot by the same amounts (`axis="depth"`, `report["depth"]`): a policy
+   can follow an object across the image and still stop at the demonstrations' mean distance from it.
 2. **Attention tracking** (same renders, images A): for each task keypoint (sim.tasks Task.keypoints:
    the part the expert acts on) and eye, the attention point nearest to it on average: its mean
    pixel error (in the 256×128 camera image) and the Pearson correlation of its column and row with
@@ -51,6 +54,9 @@ class SwapPair:
     placement_b: float
 
 
+SWAP_AXES = ("lateral", "depth")
+
+
 def swap_pairs(pairs: int, seed: int) -> list[SwapPair]:
     """Pair i: a task seed, a lateral start in [−0.15, 0.15] m, placements A in [−0.05, −0.02], B in [0.02, 0.05]."""
     out = []
@@ -61,13 +67,18 @@ def swap_pairs(pairs: int, seed: int) -> list[SwapPair]:
     return out
 
 
-def _task_config(pair: SwapPair, placement: float, start_distance: float = 0.5):
+def _task_config(pair: SwapPair, placement: float, start_distance: float = 0.5, axis: str = "lateral"):
+    """The pair's task config with every task object moved by `placement` [m]: sideways (world y, the
+    robot's left) for axis "lateral", towards the robot's heading (world x) for "depth"."""
     from sim.tasks import TaskConfig
 
-    return TaskConfig(start_distance=start_distance, lateral_offset=pair.lateral, object_offset=(0.0, placement))
+    if axis not in SWAP_AXES:
+        raise ValueError(f"swap axis {axis!r} not in {list(SWAP_AXES)}")
+    offset = (0.0, placement) if axis == "lateral" else (placement, 0.0)
+    return TaskConfig(start_distance=start_distance, lateral_offset=pair.lateral, object_offset=offset)
 
 
-def expert_motion(task: str, pair: SwapPair, placement: float, steps: int) -> tuple[np.ndarray, int]:
+def expert_motion(task: str, pair: SwapPair, placement: float, steps: int, axis: str = "lateral") -> tuple[np.ndarray, int]:
     """The expert's observed motor vectors (steps, 13) for this placement, and the first step with a stage flag."""
     from sim.episode import run_task_episode
     from sim.world import World, WorldConfig
@@ -79,18 +90,20 @@ def expert_motion(task: str, pair: SwapPair, placement: float, steps: int) -> tu
         if flags.any() and first[0] == steps:
             first[0] = t
 
-    with World(WorldConfig(task=task, seed=pair.seed, task_config=_task_config(pair, placement), render=False)) as world:
+    with World(WorldConfig(task=task, seed=pair.seed, task_config=_task_config(pair, placement, axis=axis),
+                           render=False)) as world:
         run_task_episode(world, world.task.make_expert(), steps, on_step=record)
     return np.stack(motors), first[0]
 
 
-def replay_render(task: str, pair: SwapPair, placement: float, motion: np.ndarray):
+def replay_render(task: str, pair: SwapPair, placement: float, motion: np.ndarray, axis: str = "lateral"):
     """Render the scene with the objects at `placement` while the robot is teleported along `motion` (T, 13).
     Returns left, right (T, H, W, 3) uint8 and the keypoints' image positions (T, 2, K, 2)."""
     from sim.world import World, WorldConfig
 
     lefts, rights, kps = [], [], []
-    with World(WorldConfig(task=task, seed=pair.seed, task_config=_task_config(pair, placement), render=True)) as world:
+    with World(WorldConfig(task=task, seed=pair.seed, task_config=_task_config(pair, placement, axis=axis),
+                           render=True)) as world:
         world.reset()
         robot = world.robot
         for q in motion:
@@ -154,18 +167,19 @@ def tracking(points: list[np.ndarray], keypoints: np.ndarray) -> list[dict]:
 
 
 def swap_check(policy, task: str, pairs: int = 4, seed: int = 0, max_steps: int = 80,
-               log=lambda s: None) -> dict:
-    """The object-swap and tracking measurements over `pairs` pairs (see the module docstring)."""
+               log=lambda s: None, axis: str = "lateral") -> dict:
+    """The object-swap and tracking measurements over `pairs` pairs, the objects moved along `axis`
+    (see the module docstring)."""
     std = np.asarray(policy.normalizer.std, dtype=np.float64)
     rows = []
     for i, pair in enumerate(swap_pairs(pairs, seed)):
         t0 = time.perf_counter()
-        qa, first_a = expert_motion(task, pair, pair.placement_a, max_steps)
-        qb, first_b = expert_motion(task, pair, pair.placement_b, max_steps)
+        qa, first_a = expert_motion(task, pair, pair.placement_a, max_steps, axis)
+        qb, first_b = expert_motion(task, pair, pair.placement_b, max_steps, axis)
         steps = max(10, min(first_a, first_b, max_steps))
         qa, qb = qa[:steps], qb[:steps]
-        la, ra, kpa = replay_render(task, pair, pair.placement_a, qa)
-        lb, rb, kpb = replay_render(task, pair, pair.placement_b, qa)   # the same robot motion: only the object moved
+        la, ra, kpa = replay_render(task, pair, pair.placement_a, qa, axis)
+        lb, rb, kpb = replay_render(task, pair, pair.placement_b, qa, axis)   # the same robot motion: only the object moved
         ga, pla, pra = free_run(policy, la, ra, qa[0])
         gb, plb, prb = free_run(policy, lb, rb, qa[0])
         dg = ((gb - ga) / std)[:, ARM_BASE]
@@ -183,7 +197,7 @@ def swap_check(policy, task: str, pairs: int = 4, seed: int = 0, max_steps: int 
         track = tracking([pla, pra], kpa)
         rows.append({"pair": i, **pair.__dict__, "steps": steps, "ratio": ratio, "direction": cos,
                      "t0_point_shift_px": shift_pts, "t0_keypoint_shift_px": shift_kp, "tracking": track})
-        log(f"pair {i}: ratio {ratio:.3f} direction {cos:+.2f} t0 point shift {shift_pts:.2f} px "
+        log(f"{axis} pair {i}: ratio {ratio:.3f} direction {cos:+.2f} t0 point shift {shift_pts:.2f} px "
             f"(object {shift_kp:.1f} px), {steps} steps, {time.perf_counter() - t0:.1f} s")
     med = lambda key: float(np.median([r[key] for r in rows]))  # noqa: E731
     track_all = [t for r in rows for t in r["tracking"]]
@@ -254,6 +268,8 @@ def look_check(policy_ref: str, pairs: int = 4, closed_loop_episodes: int = 10, 
     t0 = time.perf_counter()
     report = {"checkpoint": str(path), "task": policy.task, "seed": seed}
     report.update(swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log))
+    depth = swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log, axis="depth")
+    report["depth"] = {"pairs": depth["pairs"], "summary": depth["summary"]}
     if closed_loop_episodes > 0:
         report["closed_loop"] = closed_loop(str(path), policy.task, closed_loop_episodes, workers, scenario)
     report["wall_s"] = round(time.perf_counter() - t0, 1)
@@ -269,6 +285,10 @@ def format_report(r: dict) -> str:
              f"{s['t0_keypoint_shift_px_median']:.1f} px",
              f"  tracking: nearest point {s['tracking_px_error_median']:.1f} px from the keypoint, "
              f"column correlation {s['tracking_corr_col_median']:+.2f}"]
+    if "depth" in r:
+        d = r["depth"]["summary"]
+        lines.append(f"  depth swap (the objects moved towards / away from the robot): motion ratio "
+                     f"{d['ratio_median']:.3f}, direction {d['direction_median']:+.2f} ({d['verdict']})")
     if "closed_loop" in r:
         c = r["closed_loop"]
         lines.append(f"  closed loop, random starts: {c['k']}/{c['n']} = {100 * c['rate']:.0f}% "

@@ -54,6 +54,27 @@ def test_a_blind_policy_fails_the_swap_check_and_a_seeing_one_does_not():
     assert seeing["pairs"][0]["t0_keypoint_shift_px"] > 2.0   # the object really moved in the images
 
 
+def test_the_depth_swap_moves_the_object_towards_the_robot_and_the_expert_follows():
+    """axis "depth": the objects move along the robot's heading, not sideways; the expert's motion
+    changes with it (its base drives further for a further object), so a policy that ignores the
+    object's distance is measured as such."""
+    from studies.look import _task_config, expert_motion
+
+    pair = swap_pairs(1, seed=1)[0]
+    assert _task_config(pair, 0.04, axis="depth").object_offset == (0.04, 0.0)
+    assert _task_config(pair, 0.04).object_offset == (0.0, 0.04)
+    with pytest.raises(ValueError, match="swap axis 'up' not in"):
+        _task_config(pair, 0.04, axis="up")
+    # open_microwave's expert stops the base with the handle at one place in its frame
+    qa, _ = expert_motion("open_microwave", pair, pair.placement_a, 60, axis="depth")
+    qb, _ = expert_motion("open_microwave", pair, pair.placement_b, 60, axis="depth")
+    far = pair.placement_b - pair.placement_a
+    assert (qb[-1, 9] - qa[-1, 9]) == pytest.approx(far, abs=0.02)   # the base stops further, by the offset
+    assert abs(qb[-1, 10] - qa[-1, 10]) < 0.01
+    blind = swap_check(BlindPolicy(_policy()), "take_kettle", pairs=1, seed=1, max_steps=12, axis="depth")
+    assert blind["summary"]["ratio_median"] == 0.0 and blind["pairs"][0]["t0_keypoint_shift_px"] > 0.5
+
+
 def test_free_run_feeds_the_policy_its_own_targets():
     seen = []
 
