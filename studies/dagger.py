@@ -46,7 +46,7 @@ from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import repair_cut_line
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
-from studies.collect import HORIZON, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, run_attempts
+from studies.collect import HORIZON, MAX_OBJECT_JITTER, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, run_attempts
 
 DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
 ATTEMPTS_FILE = "dagger_attempts.jsonl"
@@ -156,6 +156,21 @@ def _recorded(out: Path, offset: int = DAGGER_OFFSET) -> dict[int, bool]:
     return done
 
 
+def _demo_object_jitter(settings_file: Path) -> float | None:
+    """The demonstrations' `collect --object-jitter` (None: the task's nominal draw, or no collect.json)."""
+    if not settings_file.is_file():
+        return None
+    try:
+        value = json.loads(settings_file.read_bytes().decode("utf-8")).get("object_jitter")
+    except (UnicodeDecodeError, json.JSONDecodeError, AttributeError) as e:
+        raise InputError(f"{settings_file}: not a collection settings file ({e})") from None
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_OBJECT_JITTER:
+        raise InputError(f"{settings_file}: object_jitter {value!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
+    return float(value)
+
+
 def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | Path, seed: int = 1,
            takeover: tuple[int, int] = (10, 60), start_distance: float = 0.5, max_attempts_factor: float = 3.0,
            quiet: bool = False) -> dict:
@@ -181,6 +196,9 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
     demo_settings = demos / SETTINGS_FILE
     settings = {"task": task, "policy": str(policy), "demos": str(demos.resolve()), "seed": seed,
                 "takeover": [lo, hi], "start_distance": start_distance, "horizon": HORIZON}
+    object_jitter = _demo_object_jitter(demo_settings)  # the takeovers' objects drawn as the demonstrations' were
+    if object_jitter is not None:  # the key only when the demonstrations set it: older rounds' settings stay equal
+        settings["object_jitter"] = object_jitter
     offset = round_offset(sorted(demos.glob("episode_*.npz")))  # an empty folder is named by _check_demos below
     if offset != DAGGER_OFFSET:  # a later round; a first round's settings stay as they were written
         settings["first_index"] = offset
@@ -222,7 +240,7 @@ def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | 
         index = offset + a
         meta = {"source": "dagger", "learner": str(policy), "label_from": k + 1, "takeover_step": k,
                 "lateral_offset": lateral, "object_offset": placement, "condition": "nominal"}
-        return Attempt(a, attempt_spec(task, index, seed, start_distance, lateral, placement),
+        return Attempt(a, attempt_spec(task, index, seed, start_distance, lateral, placement, object_jitter=object_jitter),
                        EpisodeWriter(str(out), index, seed, meta), policy=Takeover(str(policy), k),
                        log={"takeover_step": k, "lateral": lateral, "placement": placement})
 

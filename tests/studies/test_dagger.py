@@ -138,3 +138,24 @@ def test_a_round_whose_learner_was_replaced_under_the_same_path_is_refused(tmp_p
     msg = str(e.value)
     assert "\n" not in msg and "another learner or expert" in msg and "policy: sha256:00000000000000aa then" in msg
     assert sorted(p.name for p in out.iterdir()) == [DAGGER_SETTINGS]  # nothing linked, nothing run
+
+
+@pytest.mark.slow
+def test_takeovers_draw_the_objects_as_wide_as_the_demonstrations(tmp_path):
+    """Demonstrations collected with --object-jitter: the round's takeover worlds use the same draw
+    (recorded in dagger.json and each takeover's task settings), not the nominal one."""
+    demos, out = tmp_path / "demos", tmp_path / "agg"
+    assert collect("take_kettle", 1, demos, seed=3, quiet=True, object_jitter=0.06)["kept"] == 1
+    s = dagger("take_kettle", "expert", demos, 1, out, seed=4, takeover=(5, 8), quiet=True)
+    assert s["dagger_kept"] == 1, s
+    assert json.loads((out / "dagger.json").read_text())["object_jitter"] == 0.06
+    assert load_episode(episode_path(out, DAGGER_OFFSET)).meta["task_settings"]["position_jitter"] == 0.06
+
+
+def test_a_damaged_object_jitter_in_the_demonstrations_settings_is_named(tmp_path):
+    demos = tmp_path / "demos"
+    demos.mkdir()
+    (demos / "collect.json").write_text('{"task": "take_kettle", "object_jitter": "wide"}')
+    with pytest.raises(InputError, match=r"collect.json: object_jitter 'wide': allowed 0 .. 0.1 m"):
+        dagger("take_kettle", "expert", demos, 1, tmp_path / "o")
+    assert not (tmp_path / "o").exists()
