@@ -170,15 +170,18 @@ def look_table(files: list[Path]) -> list[str]:
     import json
 
     out = ["| checkpoint | task | verdict | swap ratio | direction | t=0 point / object shift (px) | tracking error (px) | "
-           "tracking col. corr. | random starts (k/n, 99% CI) |", "|---|---|---|---|---|---|---|---|---|"]
+           "tracking col. corr. | depth swap ratio / direction | random starts (k/n, 99% CI) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for f in files:
         r = json.loads(Path(f).read_text())
         s, c = r["summary"], r.get("closed_loop")
         cl = (f"{c['k']}/{c['n']} ({100 * c['wilson99'][0]:.0f}–{100 * c['wilson99'][1]:.0f}%)" if c else "–")
+        d = (r.get("depth") or {}).get("summary")  # reports written before the depth swap have none
+        depth = f"{d['ratio_median']:.3f} / {d['direction_median']:+.2f}" if d else "–"
         out.append(f"| `{Path(r['checkpoint']).as_posix().split('/work/main/')[-1]}` | {r['task']} | {s['verdict']} | "
                    f"{s['ratio_median']:.3f} | {s['direction_median']:+.2f} | {s['t0_point_shift_px_median']:.2f} / "
                    f"{s['t0_keypoint_shift_px_median']:.1f} | {s['tracking_px_error_median']:.1f} | "
-                   f"{s['tracking_corr_col_median']:+.2f} | {cl} |")
+                   f"{s['tracking_corr_col_median']:+.2f} | {depth} | {cl} |")
     return out
 
 
