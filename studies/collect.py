@@ -74,6 +74,16 @@ MAX_HORIZON = 2000
 MAX_OBJECT_JITTER = 0.10
 
 
+def checked_object_jitter(value, where: str = "--object-jitter") -> float | None:
+    """`value` as the half-width [m] of the objects' draw (None: the task's nominal), or an InputError
+    naming `where` and the allowed range."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_OBJECT_JITTER:
+        raise InputError(f"{where} {value!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
+    return float(value)
+
+
 def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
     """(lateral start offset, lateral object offset) [m] of attempt `attempt`: the 3 taught starts crossed
     with 3 taught placements ("taught"), the nominal place ("fixed"), or a uniform draw over the taught
@@ -341,9 +351,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if stop_jitter > 0 and not tempo.startswith("cruise"):
         raise InputError(f"--stop-jitter {stop_jitter} with --tempo {tempo}: allowed only with a cruise "
                          f"(--tempo cruise or cruise-set-off)")
-    if object_jitter is not None and (isinstance(object_jitter, bool) or not isinstance(object_jitter, (int, float))
-                                      or not 0 <= object_jitter <= MAX_OBJECT_JITTER):
-        raise InputError(f"--object-jitter {object_jitter!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
+    object_jitter = checked_object_jitter(object_jitter)
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
         TaskConfig(start_distance=start_distance + start_jitter)
@@ -358,7 +366,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if stop_jitter > 0:
         settings["stop_jitter"] = float(stop_jitter)
     if object_jitter is not None:
-        settings["object_jitter"] = float(object_jitter)
+        settings["object_jitter"] = object_jitter
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -378,7 +386,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
     make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon,
-                                  float(stop_jitter), None if object_jitter is None else float(object_jitter))
+                                  float(stop_jitter), object_jitter)
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:

@@ -46,7 +46,8 @@ from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import repair_cut_line
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY
-from studies.collect import HORIZON, MAX_OBJECT_JITTER, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, run_attempts
+from studies.collect import (HORIZON, SETTINGS_FILE, Attempt, EpisodeWriter, attempt_spec, checked_object_jitter,
+                             run_attempts)
 
 DAGGER_OFFSET = 100_000           # dagger attempt a is written as episode_{DAGGER_OFFSET + a}
 ATTEMPTS_FILE = "dagger_attempts.jsonl"
@@ -164,11 +165,7 @@ def _demo_object_jitter(settings_file: Path) -> float | None:
         value = json.loads(settings_file.read_bytes().decode("utf-8")).get("object_jitter")
     except (UnicodeDecodeError, json.JSONDecodeError, AttributeError) as e:
         raise InputError(f"{settings_file}: not a collection settings file ({e})") from None
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_OBJECT_JITTER:
-        raise InputError(f"{settings_file}: object_jitter {value!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
-    return float(value)
+    return checked_object_jitter(value, where=f"{settings_file}: object_jitter")
 
 
 def dagger(task: str, policy: str, demos: str | Path, episodes: int, out: str | Path, seed: int = 1,

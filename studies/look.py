@@ -268,8 +268,7 @@ def look_check(policy_ref: str, pairs: int = 4, closed_loop_episodes: int = 10, 
     t0 = time.perf_counter()
     report = {"checkpoint": str(path), "task": policy.task, "seed": seed}
     report.update(swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log))
-    depth = swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log, axis="depth")
-    report["depth"] = {"pairs": depth["pairs"], "summary": depth["summary"]}
+    report["depth"] = swap_check(policy, policy.task, pairs=pairs, seed=seed, log=log, axis="depth")
     if closed_loop_episodes > 0:
         report["closed_loop"] = closed_loop(str(path), policy.task, closed_loop_episodes, workers, scenario)
     report["wall_s"] = round(time.perf_counter() - t0, 1)
