@@ -130,6 +130,10 @@ class StageTwoConfig:
     weight_decay: float = 1e-5
     grad_clip: float = 1.0         # max global gradient norm; 0 disables clipping
     alpha: float = 0.1             # weight of L_p (targets: the cached points at t+1, fixed)
+    point_input_lr: float = 1.0    # learning-rate multiplier of the point LSTMs' input weights (W_ih of lstm_left /
+                                   # lstm_right). Points live in [0, 1] and move a fraction of a pixel with the object's
+                                   # depth; for Adam a multiplier s is the same as feeding the points scaled by s (the
+                                   # motors are z-scored). 1 = every HLSTM weight alike (the recipe's)
     copies: int = 3                # colour-jittered copies per training episode, besides the clean one
     points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
                                    # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
@@ -325,6 +329,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(s2.warmup_steps >= 0 and s2.grad_clip >= 0, "[stage2] warmup_steps and grad_clip must be ≥ 0")
     need(s2.alpha >= 0 and math.isfinite(s2.alpha), f"[stage2] alpha must be a finite number ≥ 0, got {s2.alpha}")
     need(s2.copies >= 0, f"[stage2] copies must be ≥ 0, got {s2.copies}")
+    need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),
+         f"[stage2] point_input_lr must be in (0, 100], got {s2.point_input_lr}")
     need(s2.approach_copies >= 0, f"[stage2] approach_copies must be ≥ 0, got {s2.approach_copies}")
     need(0.0 <= s2.approach_extend <= 2.0, f"[stage2] approach_extend must be in [0, 2] m, got {s2.approach_extend}")
     need(s2.approach_depth > 0, f"[stage2] approach_depth must be > 0 m, got {s2.approach_depth}")

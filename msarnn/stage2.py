@@ -231,8 +231,16 @@ def stage2_parameters(model: MSARNN) -> list[torch.nn.Parameter]:
 
 
 def stage2_optimizer(model: MSARNN, cfg: TrainConfig) -> torch.optim.Optimizer:
+    """Adam over stage2_parameters; with [stage2] point_input_lr ≠ 1 the point LSTMs' input weights are a
+    second parameter group whose learning rate is that multiple of the schedule's (stage2_step)."""
     s = cfg.stage2
-    return torch.optim.Adam(stage2_parameters(model), lr=s.lr, weight_decay=s.weight_decay)
+    params = stage2_parameters(model)
+    if s.point_input_lr == 1.0:
+        return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
+    point_in = [model.hlstm.lstm_left.weight_ih, model.hlstm.lstm_right.weight_ih]
+    rest = [p for p in params if all(p is not q for q in point_in)]
+    return torch.optim.Adam([{"params": rest, "lr_scale": 1.0}, {"params": point_in, "lr_scale": s.point_input_lr}],
+                            lr=s.lr, weight_decay=s.weight_decay)
 
 
 def lr2_at(k: int, cfg: TrainConfig) -> float:
@@ -245,7 +253,7 @@ def stage2_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch: PointBat
     """One stage-2 update k (0-based) over one PointBatch; returns its metrics (FloatingPointError if not finite)."""
     lr = lr2_at(k, cfg)
     for group in optimizer.param_groups:
-        group["lr"] = lr
+        group["lr"] = lr * group.get("lr_scale", 1.0)
     out = forward_cached(model, batch)
     terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
                         chunk_weight=cfg.optim.chunk_weight)

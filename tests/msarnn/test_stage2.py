@@ -212,3 +212,34 @@ def test_stage2_trains_on_synthesised_approaches_deterministically(data, tmp_pat
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     plain = weights(train(staged_config(), data, tmp_path / "p", quiet=True, log=lambda m: None).checkpoint)
     assert any(not torch.equal(wa[k], plain[k]) for k in wa if k.startswith("hlstm."))
+
+
+def test_point_input_lr_moves_only_the_point_lstms_input_weights_faster(data, tmp_path):
+    """[stage2] point_input_lr = s: the point LSTMs' W_ih take steps s times as large (Adam's first steps are
+    ~lr per weight), every other recurrent weight the same steps as without it; a killed and resumed run
+    with it equals the uninterrupted one (the multiplier lives in the saved parameter groups)."""
+    def run(s, name, **kw):
+        cfg = replace(staged_config(), stage2=replace(staged_config().stage2, point_input_lr=s))
+        return train(cfg, data, tmp_path / name, quiet=True, log=lambda m: None, **kw)
+
+    one, ten = run(1.0, "one"), run(10.0, "ten")
+    s1 = weights(ckpt_io.step_dir(tmp_path / "one", 4))
+    d1, d10 = weights(one.checkpoint), weights(ten.checkpoint)
+    step = lambda w, k: (w[k] - s1[k]).abs().max().item()  # noqa: E731
+    for k in ("hlstm.lstm_left.weight_ih", "hlstm.lstm_right.weight_ih"):
+        assert step(d10, k) > 4 * step(d1, k)
+    for k in ("hlstm.lstm_motor.weight_ih", "hlstm.lstm_high.weight_hh", "hlstm.head_motor.weight"):
+        assert step(d10, k) < 2 * step(d1, k)
+
+    def stop_at(done, metrics):
+        if done == 8:
+            raise Stop
+
+    with pytest.raises(Stop):
+        run(10.0, "cut", on_step=stop_at)
+    resumed = run(10.0, "cut")
+    assert resumed.resumed_from == 7
+    a, b = weights(ten.checkpoint), weights(resumed.checkpoint)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ConfigError, match=r"point_input_lr must be in \(0, 100\]"):
+        validate(apply_dict(tiny_train_config(), {"stage2": {"point_input_lr": 0}}))

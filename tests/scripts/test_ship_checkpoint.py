@@ -1,34 +1,23 @@
 """scripts/ship_checkpoint.py: the model card's data line names the collection that made the data."""
-import importlib.util
 import json
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
-def _ship():
-    spec = importlib.util.spec_from_file_location("ship_checkpoint", ROOT / "scripts" / "ship_checkpoint.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_collect_command_reproduces_the_non_default_settings(tmp_path):
+def test_collect_command_reproduces_the_non_default_settings(tmp_path, load_script):
     (tmp_path / "collect.json").write_text(json.dumps({
         "task": "take_kettle", "seed": 3, "start_distance": 0.6, "horizon": 250, "placements": "taught",
         "tempo": "cruise-set-off", "start_jitter": 0.25, "stop_jitter": 0.06}))
-    line = _ship().collect_command("take_kettle", 54, str(tmp_path))
+    line = load_script("ship_checkpoint").collect_command("take_kettle", 54, str(tmp_path))
     assert line == ("msarnn collect --task take_kettle --episodes 54 --seed 3 --start-distance 0.6 "
                     "--start-jitter 0.25 --horizon 250 --tempo cruise-set-off --stop-jitter 0.06")
 
 
-def test_collect_command_without_collect_json_is_the_default_collection(tmp_path):
-    assert _ship().collect_command("place_coffee", 54, str(tmp_path)) == \
+def test_collect_command_without_collect_json_is_the_default_collection(tmp_path, load_script):
+    assert load_script("ship_checkpoint").collect_command("place_coffee", 54, str(tmp_path)) == \
         "msarnn collect --task place_coffee --episodes 54 --seed 0"
 
 
-def test_a_damaged_collect_json_stops_with_its_path(tmp_path):
+def test_a_damaged_collect_json_stops_with_its_path(tmp_path, load_script):
     import pytest
     (tmp_path / "collect.json").write_text('{"seed": 0, "tempo"')
     with pytest.raises(SystemExit, match="collect.json: not a readable collect.json"):
-        _ship().collect_command("take_kettle", 54, str(tmp_path))
+        load_script("ship_checkpoint").collect_command("take_kettle", 54, str(tmp_path))
