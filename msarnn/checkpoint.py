@@ -108,8 +108,11 @@ def check_resume_data(restored: "Checkpoint | None", data_dir: str | Path, run_d
 
 def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: MotorNormalizer, *, step: int,
                     train_config: TrainConfig | None = None, optimizer: torch.optim.Optimizer | None = None,
-                    metrics: dict | None = None, data: dict | None = None) -> Path:
-    """Write a complete checkpoint folder atomically (tmp folder + rename). Returns its path."""
+                    metrics: dict | None = None, data: dict | None = None,
+                    extra: dict[str, dict[str, torch.Tensor]] | None = None) -> Path:
+    """Write a complete checkpoint folder atomically (tmp folder + rename). Returns its path. `extra`: more
+    safetensors files of the training state that are not the model ({file name: tensors}, e.g. the object
+    probe of stage 2, msarnn.object_probe); the policy never reads them."""
     directory = Path(directory)
     directory.parent.mkdir(parents=True, exist_ok=True)
     cfg = model.config   # ModelConfig (MSARNN) or a baseline's (msarnn.baselines.config)
@@ -121,6 +124,9 @@ def save_checkpoint(directory: str | Path, model: torch.nn.Module, normalizer: M
         if optimizer is not None:
             tensors, groups = _optimizer_tensors(optimizer)
             save_file(tensors, str(tmp / OPTIM_FILE), metadata={"step": str(step), "param_groups": json.dumps(groups["param_groups"])})
+        for name, tensors in (extra or {}).items():
+            save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp / name),
+                      metadata={"step": str(step)})
         meta = {
             "format": CHECKPOINT_FORMAT,
             "package_version": package_version(),
@@ -382,6 +388,18 @@ def resume_into(restored: "Checkpoint | None", model: torch.nn.Module, optimizer
     load_optimizer_state(restored.path, optimizer)
     log(f"resuming from {restored.path} (step {restored.step})")
     return restored.step
+
+
+def load_extra(ckpt_dir: str | Path, name: str, module: torch.nn.Module) -> None:
+    """Load an `extra` file of save_checkpoint into `module` (CheckpointError when absent or not fitting)."""
+    path = Path(ckpt_dir) / name
+    if not path.is_file():
+        raise CheckpointError(f"{ckpt_dir}: no {name}; this checkpoint was written without it and cannot resume "
+                              f"this run's training (start the stage again in a new run folder)")
+    saved = load_file(str(path))
+    own = module.state_dict()
+    _check_fit(path, {k: tuple(v.shape) for k, v in own.items()}, {k: tuple(v.shape) for k, v in saved.items()})
+    module.load_state_dict(saved)
 
 
 def load_optimizer_state(ckpt_dir: str | Path, optimizer: torch.optim.Optimizer) -> None:

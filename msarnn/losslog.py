@@ -17,7 +17,7 @@ from dataio.atomic import atomic_write_text
 from dataio.jsonl import open_log, repair_cut_line
 
 # MSARNN's columns (the baselines declare their own)
-CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "chunk", "alpha", "lr", "sec_per_step",
+CSV_FIELDS = ["step", "split", "loss", "joint", "motor", "smooth", "points", "keypoint", "chunk", "object", "alpha", "lr", "sec_per_step",
               "elapsed_s"]
 
 

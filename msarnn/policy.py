@@ -80,6 +80,15 @@ class MSARNNPolicy(OnlinePolicy):
         self._state = None
 
     @torch.inference_mode()
+    def episode_points(self, left: np.ndarray, right: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """A recorded episode's frames (T, H0, W0, 3) uint8 per eye → its attention points (T, N, 2) per eye,
+        float32, as `step` computes them (the same preprocessing; Mono: the left eye's for both)."""
+        lt = torch.cat([self.images(f) for f in left])
+        rt = lt if self.config.variant == "mono" else torch.cat([self.images(f) for f in right])
+        pl, pr = self.model.extract_points(lt, rt)
+        return pl.float(), pr.float()
+
+    @torch.inference_mode()
     def step(self, obs) -> PolicyAction:
         t0 = time.perf_counter()
         left = self.images(obs.left)

@@ -27,7 +27,8 @@ targets clean. A pure function of (seed, k): a resumed stage 2 repeats the unint
 
 Loss: the project's L = L_j + α·L_p (msarnn.loss) with α = stage2.alpha; the point targets are the
 cached points at t+1 (fixed: the encoder does not move). The chunk head, when the model has one,
-keeps its term. Learning rate: linear warm-up over stage2.warmup_steps, cosine to lr_min_ratio.
+keeps its term. With stage2.object_weight w_o > 0 (twin-only), + w_o·L_o: the object probe's term
+(msarnn.object_probe; the probe is trained beside the HLSTM and is not part of the model). Learning rate: linear warm-up over stage2.warmup_steps, cosine to lr_min_ratio.
 """
 from __future__ import annotations
 
@@ -43,6 +44,7 @@ from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, z
 from msarnn.schedules import warmup_cosine
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
+from msarnn.object_probe import ObjectProbe, ObjectTargets, probe_loss
 
 
 @dataclass
@@ -148,12 +150,17 @@ class PointBatch:
     motor: torch.Tensor     # (B, T, D) normalized, clean: the targets
     motor_in: torch.Tensor  # (B, T, D) the model's motor input (noise added in training)
     mask: torch.Tensor      # (B, T) bool
+    object_target: torch.Tensor | None = None  # (B, T, F) the object probe's targets (msarnn.object_probe), or None
+    object_mask: torch.Tensor | None = None    # (B, T, F) bool
 
     def to(self, device) -> "PointBatch":
-        return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device))
+        opt = lambda x: None if x is None else x.to(device)  # noqa: E731
+        return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device),
+                          opt(self.object_target), opt(self.object_mask))
 
 
-def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int]) -> PointBatch:
+def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int],
+             objects: list[tuple[np.ndarray, np.ndarray]] | None = None) -> PointBatch:
     t_max = max(p.shape[0] for p in points)
     ps, ms, masks = [], [], []
     for p, m in zip(points, motors):
@@ -167,7 +174,19 @@ def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[
         masks.append(torch.arange(t_max) < t)
     motor = torch.stack(ms)
     batch = PointBatch(torch.stack(ps), motor, motor, torch.stack(masks))
-    return mask_untaught(batch, firsts)
+    batch = mask_untaught(batch, firsts)
+    if objects is not None:
+        ys, vs = [], []
+        for (y, v), p in zip(objects, points):
+            lead = p.shape[0] - y.shape[0]          # a synthesised approach's prefix: no target
+            y = np.concatenate([np.zeros((lead, y.shape[1]), np.float32), y]) if lead > 0 else y[:p.shape[0]]
+            v = np.concatenate([np.zeros((lead, v.shape[1]), bool), v]) if lead > 0 else v[:p.shape[0]]
+            pad = t_max - y.shape[0]
+            ys.append(np.pad(y, ((0, pad), (0, 0))))
+            vs.append(np.pad(v, ((0, pad), (0, 0))))
+        batch.object_target = torch.from_numpy(np.stack(ys))
+        batch.object_mask = torch.from_numpy(np.stack(vs)) & batch.mask[..., None]
+    return batch
 
 
 class PointSampler:
@@ -181,6 +200,7 @@ class PointSampler:
         self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
         self.normalizer = normalizer
         self._perm: dict[int, np.ndarray] = {}
+        self.objects = object_targets(data, self.indices, cfg)
 
     def _episode(self, j: int) -> int:
         n = len(self.indices)
@@ -198,7 +218,8 @@ class PointSampler:
         points = [self.cache.points[e][k] for e, k in zip(eps, ks)]
         motors = [self.motor[e] if self.cache.motor(e, k) is None else self.normalizer.normalize(self.cache.motor(e, k))
                   for e, k in zip(eps, ks)]
-        batch = _collate(points, motors, [self.data.first_target(e) for e in eps])
+        objects = None if self.objects is None else [self.objects[1][e] for e in eps]
+        batch = _collate(points, motors, [self.data.first_target(e) for e in eps], objects)
         d = cfg.data
         if d.motor_noise > 0 or d.motor_offset_noise > 0:
             b, t, dim = batch.motor.shape
@@ -211,15 +232,41 @@ class PointSampler:
         return steps * self.cfg.stage2.batch_size / len(self.indices)
 
 
-def forward_cached(model: MSARNN, batch: PointBatch) -> SequenceOutput:
-    """The model's SequenceOutput over a batch of cached points (the fast HLSTM sequence forward)."""
+def object_targets(data: EpisodeData, train_idx: Sequence[int], cfg: TrainConfig
+                   ) -> tuple[ObjectTargets, dict[int, tuple[np.ndarray, np.ndarray]]] | None:
+    """With stage2.object_weight > 0: the probe's statistics (fitted on `train_idx`) and every episode's
+    (targets (T, F), mask (T, F)); else None."""
+    if cfg.stage2.object_weight <= 0:
+        return None
+    targets = ObjectTargets.fit(data.keypoints, train_idx)
+    return targets, {e: targets.episode(data.keypoints[e]) for e in range(len(data))}
+
+
+def make_probe(model: MSARNN, data: EpisodeData, cfg: TrainConfig) -> ObjectProbe | None:
+    """The object probe stage 2 trains beside the HLSTM (stage2.object_weight > 0), initialised from the run's
+    seed alone (not from the global RNG's state); None when off."""
+    if cfg.stage2.object_weight <= 0:
+        return None
+    if data.keypoints is None:
+        raise ValueError("[stage2] object_weight > 0 needs keypoints_px in the episodes (twin datasets since 2026-12-15)")
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.run.seed + 31)
+        return ObjectProbe(model.config.motor_hidden, 3 * data.keypoints[0].shape[2])
+
+
+def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Tensor]:
     p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
     seq = model.hlstm.sequence(p_left, p_right, batch.motor_in)
     chunk = None
     if model.config.chunk_horizon > 0:
         b, t = batch.motor.shape[:2]
         chunk = model.chunk_head(seq.h_motor).reshape(b, t, model.config.chunk_horizon, model.config.motor_dim)
-    return SequenceOutput(p_left, p_right, seq.pred_left, seq.pred_right, seq.pred_motor, chunk)
+    return SequenceOutput(p_left, p_right, seq.pred_left, seq.pred_right, seq.pred_motor, chunk), seq.h_motor
+
+
+def forward_cached(model: MSARNN, batch: PointBatch) -> SequenceOutput:
+    """The model's SequenceOutput over a batch of cached points (the fast HLSTM sequence forward)."""
+    return _forward(model, batch)[0]
 
 
 def stage2_parameters(model: MSARNN) -> list[torch.nn.Parameter]:
@@ -230,17 +277,22 @@ def stage2_parameters(model: MSARNN) -> list[torch.nn.Parameter]:
     return params
 
 
-def stage2_optimizer(model: MSARNN, cfg: TrainConfig) -> torch.optim.Optimizer:
+def stage2_optimizer(model: MSARNN, cfg: TrainConfig, probe: ObjectProbe | None = None) -> torch.optim.Optimizer:
     """Adam over stage2_parameters; with [stage2] point_input_lr ≠ 1 the point LSTMs' input weights are a
-    second parameter group whose learning rate is that multiple of the schedule's (stage2_step)."""
+    second parameter group whose learning rate is that multiple of the schedule's (stage2_step); the object
+    probe, when given, is a last group at the schedule's rate."""
     s = cfg.stage2
     params = stage2_parameters(model)
-    if s.point_input_lr == 1.0:
+    probe_group = [] if probe is None else [{"params": list(probe.parameters()), "lr_scale": 1.0}]
+    if s.point_input_lr == 1.0 and not probe_group:
         return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
+    if s.point_input_lr == 1.0:
+        return torch.optim.Adam([{"params": params, "lr_scale": 1.0}, *probe_group], lr=s.lr,
+                                weight_decay=s.weight_decay)
     point_in = [model.hlstm.lstm_left.weight_ih, model.hlstm.lstm_right.weight_ih]
     rest = [p for p in params if all(p is not q for q in point_in)]
-    return torch.optim.Adam([{"params": rest, "lr_scale": 1.0}, {"params": point_in, "lr_scale": s.point_input_lr}],
-                            lr=s.lr, weight_decay=s.weight_decay)
+    return torch.optim.Adam([{"params": rest, "lr_scale": 1.0}, {"params": point_in, "lr_scale": s.point_input_lr},
+                             *probe_group], lr=s.lr, weight_decay=s.weight_decay)
 
 
 def lr2_at(k: int, cfg: TrainConfig) -> float:
@@ -249,41 +301,54 @@ def lr2_at(k: int, cfg: TrainConfig) -> float:
     return warmup_cosine(k, s.steps, s.lr, s.warmup_steps, s.lr_min_ratio)
 
 
-def stage2_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch: PointBatch, k: int, cfg: TrainConfig) -> dict:
+def stage2_step(model: MSARNN, optimizer: torch.optim.Optimizer, batch: PointBatch, k: int, cfg: TrainConfig,
+                probe: ObjectProbe | None = None) -> dict:
     """One stage-2 update k (0-based) over one PointBatch; returns its metrics (FloatingPointError if not finite)."""
     lr = lr2_at(k, cfg)
     for group in optimizer.param_groups:
         group["lr"] = lr * group.get("lr_scale", 1.0)
-    out = forward_cached(model, batch)
+    out, h_motor = _forward(model, batch)
     terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
                         chunk_weight=cfg.optim.chunk_weight)
+    total = terms.total
+    l_obj = None
+    if probe is not None:
+        l_obj = probe_loss(probe(h_motor), batch.object_target, batch.object_mask)
+        total = total + cfg.stage2.object_weight * l_obj
     optimizer.zero_grad(set_to_none=True)
-    terms.total.backward()
+    total.backward()
     if cfg.stage2.grad_clip > 0:
-        torch.nn.utils.clip_grad_norm_(stage2_parameters(model), cfg.stage2.grad_clip)
+        params = stage2_parameters(model) + ([] if probe is None else list(probe.parameters()))
+        torch.nn.utils.clip_grad_norm_(params, cfg.stage2.grad_clip)
     optimizer.step()
-    loss = float(terms.total.detach())
+    loss = float(total.detach())
     if not math.isfinite(loss):
         raise FloatingPointError(f"stage 2 update {k + 1}: loss is {loss}; lower stage2.lr or set stage2.grad_clip")
     metrics = {"loss": loss, "joint": terms.joint.item(), "motor": terms.motor.item(), "smooth": terms.smooth.item(),
                "points": terms.points.item(), "alpha": cfg.stage2.alpha, "lr": lr}
     if terms.chunk is not None:
         metrics["chunk"] = terms.chunk.item()
+    if l_obj is not None:
+        metrics["object"] = l_obj.item()
     return metrics
 
 
 @torch.no_grad()
 def evaluate_cached(model: MSARNN, cache: PointCache, indices: Sequence[int], normalizer: MotorNormalizer,
-                    data: EpisodeData, cfg: TrainConfig) -> dict:
-    """Mean loss terms over the clean copies of whole episodes `indices` (weighted by their valid steps)."""
+                    data: EpisodeData, cfg: TrainConfig, probe: ObjectProbe | None = None,
+                    objects: dict[int, tuple[np.ndarray, np.ndarray]] | None = None) -> dict:
+    """Mean loss terms over the clean copies of whole episodes `indices` (weighted by their valid steps); with a
+    probe and the episodes' targets (object_targets(...)[1]), "object" too: L_o alone (the total excludes it, so
+    the validation loss compares across object weights)."""
     sums: dict[str, float] = {}
     weight = 0.0
+    obj_sum, obj_n = 0.0, 0.0
     bs = cfg.stage2.batch_size
     for s in range(0, len(indices), bs):
         eps = list(indices[s:s + bs])
         batch = _collate([cache.points[e][0] for e in eps], [normalizer.normalize(data.motor[e]) for e in eps],
-                         [data.first_target(e) for e in eps])
-        out = forward_cached(model, batch)
+                         [data.first_target(e) for e in eps], None if objects is None else [objects[e] for e in eps])
+        out, h_motor = _forward(model, batch)
         terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
                             chunk_weight=cfg.optim.chunk_weight)
         w = float(batch.mask[:, 1:].sum())
@@ -291,4 +356,11 @@ def evaluate_cached(model: MSARNN, cache: PointCache, indices: Sequence[int], no
             if getattr(terms, key) is not None:
                 sums[key] = sums.get(key, 0.0) + w * float(getattr(terms, key))
         weight += w
-    return {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
+        if probe is not None and objects is not None:
+            n = float(batch.object_mask[:, :-1].sum())
+            obj_sum += n * float(probe_loss(probe(h_motor), batch.object_target, batch.object_mask))
+            obj_n += n
+    out = {("loss" if k == "total" else k): v / max(weight, 1.0) for k, v in sums.items()}
+    if probe is not None and objects is not None:
+        out["object"] = obj_sum / max(obj_n, 1.0)
+    return out

@@ -52,7 +52,8 @@ from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
 from msarnn.model import MSARNN
 from msarnn.schedules import warmup_cosine
-from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, stage2_optimizer, stage2_step
+from msarnn.object_probe import PROBE_FILE
+from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, make_probe, stage2_optimizer, stage2_step
 from msarnn.staged_run import StagesLog, seed_run_from_stage1
 from dataio.progress import log_above, progress
 
@@ -207,6 +208,9 @@ def _load_data(cfg: TrainConfig, data_dir: str | Path, restored, run_dir: Path, 
         if getattr(normalizer, key) != getattr(cfg.data, key):
             raise ValueError(f"{run_dir}: the checkpoint's {key} is {getattr(normalizer, key)!r}, "
                              f"the config's {getattr(cfg.data, key)!r}")
+    if cfg.stage2.object_weight > 0 and data.keypoints is None:
+        raise ConfigError(f"[stage2] object_weight = {cfg.stage2.object_weight} needs keypoints_px in the episodes of "
+                          f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")
     if cfg.optim.keypoint_weight > 0 and data.keypoints is None:
         raise ConfigError(f"optim.keypoint_weight = {cfg.optim.keypoint_weight} needs keypoints_px in the episodes of "
                           f"{data_dir} (twin datasets collected since 2026-12-15); set it to 0 for this data")
@@ -258,6 +262,7 @@ def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
     return (f"step {done:>6}/{steps} {sec:6.2f} s/step | loss {m['loss']:.4g} L_j {m['joint']:.4g} L_p {m['points']:.3g} "
             + (f"L_k {m['keypoint']:.3g} " if "keypoint" in m else "")
             + (f"L_c {m['chunk']:.3g} " if "chunk" in m else "")
+            + (f"L_o {m['object']:.3g} " if "object" in m else "")
             + f"α {m['alpha']:.2g} lr {m['lr']:.2g}")
 
 
@@ -322,7 +327,8 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
 
     def log_val(done: int, metrics: dict, alpha: float, lr: float, pace: "_Pace") -> None:
         losses.add({"step": done, "split": "val", **metrics, "alpha": alpha, "lr": lr, "elapsed_s": pace.elapsed()})
-        log(f"  val @ {done}: loss {metrics['loss']:.4g} motor MSE {metrics['motor']:.4g} L_p {metrics['points']:.3g}")
+        log(f"  val @ {done}: loss {metrics['loss']:.4g} motor MSE {metrics['motor']:.4g} L_p {metrics['points']:.3g}"
+            + (f" L_o {metrics['object']:.3g}" if "object" in metrics else ""))
         losses.plot()
 
     def validate_whole(alpha: float) -> dict:
@@ -332,10 +338,13 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
 
     stage_ends = tuple(end for end, follows in ((s1, cfg.stage2.steps), (s2end, cfg.stage3.steps)) if follows)
 
+    probe = None  # stage 2's object probe (msarnn.object_probe), when [stage2] object_weight > 0
+
     def save(done: int, opt, stage: int) -> None:
+        extra = {PROBE_FILE: probe.state_dict()} if probe is not None and stage == 2 else None
         ckpt_io.save_checkpoint(ckpt_io.step_dir(run_dir, done), model, normalizer, step=done, train_config=cfg,
                                 optimizer=opt, metrics={"train": train_metrics, "val": val_metrics, "stage": stage},
-                                data=data_info)
+                                data=data_info, extra=extra)
         ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=stage_ends)  # a stage's last survives
 
     # ---- stage 1: the whole model
@@ -367,23 +376,29 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         cache = cache_points(model, data, train_idx, val_idx, cfg)
         log(f"stage 2: cached the frozen encoder's points of {len(cache.points)} episodes "
             f"({1 + cfg.stage2.copies} copies of each training episode) in {time.perf_counter() - t_cache:.1f} s")
-        optimizer2 = stage2_optimizer(model, cfg)
+        probe = make_probe(model, data, cfg)
+        if probe is not None:
+            probe.to(device)
+        optimizer2 = stage2_optimizer(model, cfg, probe)
         k0 = max(start, s1) - s1
         if restored is not None and restored.step > s1:
             ckpt_io.load_optimizer_state(restored.path, optimizer2)
+            if probe is not None:
+                ckpt_io.load_extra(restored.path, PROBE_FILE, probe)
         points = PointSampler(cache, train_idx, normalizer, data, cfg)
         log(f"stage 2: updates {k0 + 1}..{cfg.stage2.steps} (≈{points.epochs(cfg.stage2.steps):.0f} epochs of whole "
             f"episodes), encoder frozen")
         pace = _Pace()
         for k in range(k0, cfg.stage2.steps):
-            train_metrics = stage2_step(model, optimizer2, points.batch(k).to(device), k, cfg)
+            train_metrics = stage2_step(model, optimizer2, points.batch(k).to(device), k, cfg, probe)
             done, last = s1 + k + 1, k + 1 == cfg.stage2.steps
             pace.step()
             if done % cfg.run.log_every == 0 or last:
                 log_train(done, train_metrics, pace, "stage 2 ")
             bar.update(1)
             if val_idx and ((k + 1) % cfg.stage2.val_every == 0 or last):
-                val_metrics = evaluate_cached(model, cache, val_idx, normalizer, data, cfg)
+                val_metrics = evaluate_cached(model, cache, val_idx, normalizer, data, cfg, probe,
+                                              None if points.objects is None else points.objects[1])
                 log_val(done, val_metrics, cfg.stage2.alpha, train_metrics["lr"], pace)
             if (k + 1) % cfg.stage2.checkpoint_every == 0 or last or stop.requested:
                 save(done, optimizer2, 2)

@@ -88,11 +88,8 @@ def main() -> None:
         ep = load_episode(path)
         if ep.keypoints_px is None:
             sys.exit(f"point_precision: {path}: no keypoints_px (a twin dataset records them; a real robot's does not)")
-        with torch.no_grad():
-            left = torch.cat([policy.images(f) for f in ep.left])
-            right = left if policy.config.variant == "mono" else torch.cat([policy.images(f) for f in ep.right])
-            pl, pr = policy.model.extract_points(left, right)
-        pts.append(torch.stack([pl, pr], 1).float().numpy())
+        pl, pr = policy.episode_points(ep.left, ep.right)
+        pts.append(torch.stack([pl, pr], 1).numpy())
         kps.append(np.asarray(ep.keypoints_px, np.float64))
     n = min(len(p) for p in pts)
     try:
@@ -106,10 +103,10 @@ def main() -> None:
         print(f"| {r['eye']} | {r['keypoint']} | {r['step']} | {r['axis']} | {r['spread_px']:.2f} | "
               f"{r['unexplained_px']:.2f} | {r['explained']:.2f} |")
     if args.json:
+        from dataio.atomic import atomic_write_text
+
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(rows, indent=1))
-        tmp.replace(args.json)
+        atomic_write_text(args.json, json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":
