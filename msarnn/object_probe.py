@@ -5,8 +5,9 @@
     probe = ObjectProbe(motor_hidden, targets.features)         # a linear read-out of h^j
     loss = probe_loss(probe(seq.h_motor), y, m)                 # masked MSE, pred at t+1 against target at t
 
-Why (docs/model.md, "The object's place in the recurrent state"): on open_microwave and place_coffee the
-attention points resolve much of the object's depth (scripts/point_precision.py) but the generated motion
+Why (docs/model.md, "The object probe"; what it measured: "The object's depth", seventh session): on
+open_microwave and place_coffee the attention points resolve much of the object's depth
+(scripts/point_precision.py) but the generated motion
 ignores it — the base stops at the demonstrations' mean distance (scripts/reach_gain.py, forward gain
 ≈ 0). Under a squared motor error a few centimetres of depth are a small part of the loss, so nothing
 makes the recurrent core integrate the points' sub-pixel moves into its state. This term asks for that
