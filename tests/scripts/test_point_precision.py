@@ -1,9 +1,10 @@
 """scripts/point_precision.py: how much of the keypoint's spread over episodes the attention point explains."""
 import numpy as np
 import pytest
+from script_module import load_script
 
 
-def test_a_point_that_moves_with_the_keypoint_explains_it_and_a_fixed_one_does_not(load_script):
+def test_a_point_that_moves_with_the_keypoint_explains_it_and_a_fixed_one_does_not():
     pp = load_script("point_precision")
     rng = np.random.default_rng(0)
     kp = rng.uniform(0.3, 0.7, 40)
@@ -15,7 +16,7 @@ def test_a_point_that_moves_with_the_keypoint_explains_it_and_a_fixed_one_does_n
     assert 0.2 * kp.std() < res < kp.std()
 
 
-def test_the_table_reads_rows_and_columns_apart_in_input_pixels(load_script):
+def test_the_table_reads_rows_and_columns_apart_in_input_pixels():
     """A point that follows the keypoint's column but not its row: columns explained, rows not; the
     spread is reported in pixels of the model's input (row × H, column × W)."""
     pp = load_script("point_precision")
@@ -38,7 +39,7 @@ def test_the_table_reads_rows_and_columns_apart_in_input_pixels(load_script):
         pp.precision_table(pts, kp, steps=[9], size=(32, 64))
 
 
-def test_too_few_episodes_are_refused(load_script):
+def test_too_few_episodes_are_refused():
     pp = load_script("point_precision")
     with pytest.raises(ValueError, match="E >= 3"):
         pp.unexplained(np.zeros(2), np.zeros(2))

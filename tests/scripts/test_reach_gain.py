@@ -1,9 +1,10 @@
 """scripts/reach_gain.py: the grasp step and the base's gain to the object's place."""
 import numpy as np
 import pytest
+from script_module import load_script
 
 
-def test_the_grasp_is_the_first_step_the_fingers_are_commanded_closed(load_script):
+def test_the_grasp_is_the_first_step_the_fingers_are_commanded_closed():
     rg = load_script("reach_gain")
     target = np.zeros((10, 13))
     target[:, 7] = 0.03
@@ -13,7 +14,7 @@ def test_the_grasp_is_the_first_step_the_fingers_are_commanded_closed(load_scrip
     assert rg.grasp_step(target, 0.02) == 6
 
 
-def test_a_base_that_follows_the_object_has_gain_one_and_one_that_stops_in_place_zero(load_script):
+def test_a_base_that_follows_the_object_has_gain_one_and_one_that_stops_in_place_zero():
     rg = load_script("reach_gain")
     obj = np.random.default_rng(0).uniform(-0.03, 0.03, 20)
     assert rg.gain(obj, 0.5 + obj) == pytest.approx((1.0, 0.0), abs=1e-9)

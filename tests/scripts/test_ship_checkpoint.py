@@ -1,8 +1,9 @@
 """scripts/ship_checkpoint.py: the model card's data line names the collection that made the data."""
 import json
+from script_module import load_script
 
 
-def test_collect_command_reproduces_the_non_default_settings(tmp_path, load_script):
+def test_collect_command_reproduces_the_non_default_settings(tmp_path):
     (tmp_path / "collect.json").write_text(json.dumps({
         "task": "take_kettle", "seed": 3, "start_distance": 0.6, "horizon": 250, "placements": "taught",
         "tempo": "cruise-set-off", "start_jitter": 0.25, "stop_jitter": 0.06}))
@@ -11,12 +12,12 @@ def test_collect_command_reproduces_the_non_default_settings(tmp_path, load_scri
                     "--start-jitter 0.25 --horizon 250 --tempo cruise-set-off --stop-jitter 0.06")
 
 
-def test_collect_command_without_collect_json_is_the_default_collection(tmp_path, load_script):
+def test_collect_command_without_collect_json_is_the_default_collection(tmp_path):
     assert load_script("ship_checkpoint").collect_command("place_coffee", 54, str(tmp_path)) == \
         "msarnn collect --task place_coffee --episodes 54 --seed 0"
 
 
-def test_a_damaged_collect_json_stops_with_its_path(tmp_path, load_script):
+def test_a_damaged_collect_json_stops_with_its_path(tmp_path):
     import pytest
     (tmp_path / "collect.json").write_text('{"seed": 0, "tempo"')
     with pytest.raises(SystemExit, match="collect.json: not a readable collect.json"):

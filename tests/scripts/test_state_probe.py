@@ -5,11 +5,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from script_module import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_a_state_that_holds_the_feature_explains_it_and_one_that_does_not_explains_nothing(load_script):
+def test_a_state_that_holds_the_feature_explains_it_and_one_that_does_not_explains_nothing():
     sp = load_script("state_probe")
     rng = np.random.default_rng(0)
     n, h = 400, 8
