@@ -214,6 +214,17 @@ def checkpoint_task(meta: dict) -> str | None:
     return meta.get("task") or (meta.get("data") or {}).get("task")
 
 
+def task_mismatch(meta: dict, ckpt_dir: Path | str, data_dir: Path | str) -> str | None:
+    """None when the demonstrations in `data_dir` are of the task the checkpoint was trained on (or either is
+    unknown); else one line naming both, for tools that read a checkpoint beside a dataset."""
+    from msarnn.data import dataset_task
+
+    task, trained = dataset_task(data_dir), checkpoint_task(meta)
+    if task is not None and trained is not None and task != trained:
+        return f"{data_dir} holds {task} demonstrations; {ckpt_dir} was trained on {trained}"
+    return None
+
+
 def checkpoint_control_rate(meta: dict, path: Path | str = "checkpoint") -> tuple[float, str | None]:
     """(control rate [Hz] of the training data, note). A checkpoint from before the rate was recorded
     gets LEGACY_CONTROL_RATE_HZ and a note saying so (None when the rate is recorded); the note is

@@ -78,6 +78,10 @@ def main() -> None:
         policy = MSARNNPolicy.from_checkpoint(args.policy, warmup=False)
     except (DatasetError, CheckpointError) as e:
         sys.exit(f"point_precision: {e}")
+    from msarnn.checkpoint import task_mismatch
+
+    if (wrong := task_mismatch({"task": policy.task}, args.policy, args.data)) is not None:
+        sys.exit(f"point_precision: {wrong}: the points are tied to that task's keypoints")
     if len(paths) < 3:
         sys.exit(f"point_precision: {args.data}: {len(paths)} episodes; at least 3 are needed")
     if any(t < 0 for t in args.steps):

@@ -81,12 +81,22 @@ def main() -> None:
         policy = MSARNNPolicy.from_checkpoint(ckpt_dir, warmup=False)
     except (DatasetError, CheckpointError) as e:
         sys.exit(f"state_probe: {e}")
+    from msarnn.checkpoint import task_mismatch
+
+    if (wrong := task_mismatch(ck.meta, ckpt_dir, args.data)) is not None:
+        sys.exit(f"state_probe: {wrong}: pass the checkpoint's own --data")
     names = {p.name: p for p in paths}
     split = {k: ck.meta.get("data", {}).get(k) or [] for k in ("train_episodes", "val_episodes")}
     missing = [n for n in split["train_episodes"] + split["val_episodes"] if n not in names]
     if not split["val_episodes"] or missing:
         sys.exit(f"state_probe: {args.data} is not the data {ckpt_dir} was trained on "
                  f"({len(missing)} of its episodes missing, e.g. {missing[:2]}); pass the checkpoint's own --data")
+    from dataio.fingerprint import dataset_fingerprint
+
+    fp, then = dataset_fingerprint(args.data), ck.meta.get("data", {}).get("fingerprint")
+    if then not in (None, fp):  # the same episode names, other contents (e.g. collected again elsewhere)
+        print(f"state_probe: note: {args.data} ({fp}) is not the exact data {ckpt_dir} was trained on ({then}); "
+              f"its split is used by name", file=sys.stderr)
     norm = ck.normalizer
     states, kps = {}, {}
     for name in split["train_episodes"] + split["val_episodes"]:

@@ -12,3 +12,18 @@ def load_script(name: str):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def write_task_episode(folder: Path, task: str, t: int = 4) -> Path:
+    """One tiny episode of `task` in `folder` (for the scripts' other-task refusals)."""
+    import numpy as np
+
+    from dataio.dataset import Episode, episode_path, write_episode
+
+    frames = np.zeros((t, 16, 32, 3), np.uint8)
+    motor = np.zeros((t, 13), np.float32)
+    meta = {"schema_version": 1, "package_version": "test", "task": task, "seed": 0, "stage_names": ["done"],
+            "control_rate_hz": 10.0}
+    write_episode(episode_path(folder, 0), Episode(left=frames, right=frames, motor=motor, target=motor,
+                                                   stages=np.zeros((t, 1), bool), meta=meta))
+    return folder

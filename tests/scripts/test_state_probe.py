@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from script_module import load_script
+from script_module import load_script, write_task_episode
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -35,3 +35,13 @@ def test_bad_arguments_are_one_line_errors(tmp_path, args, message):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "state_probe.py"), *base, *args],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and message in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("script", ["state_probe", "point_precision"])
+def test_another_tasks_demonstrations_are_refused(tmp_path, script):
+    """Episode names alone would match any collection: the dataset's task must be the checkpoint's."""
+    write_task_episode(tmp_path, "place_coffee")
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{script}.py"), "--policy",
+                        str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "holds place_coffee demonstrations" in r.stderr and "take_kettle" in r.stderr
