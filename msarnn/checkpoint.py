@@ -34,7 +34,7 @@ from safetensors import safe_open
 from msarnn.config import (VARIANTS, ConfigError, ModelConfig, TrainConfig, config_to_dict, model_config_from_dict,
                            validate)
 from msarnn.baselines import BASELINE_VARIANTS
-from msarnn.data import MotorNormalizer
+from msarnn.data import MotorNormalizer, dataset_task
 from dataio.atomic import apply_umask
 from dataio.errors import decode_utf8, is_finite_number
 
@@ -217,8 +217,6 @@ def checkpoint_task(meta: dict) -> str | None:
 def task_mismatch(meta: dict, ckpt_dir: Path | str, data_dir: Path | str) -> str | None:
     """None when the demonstrations in `data_dir` are of the task the checkpoint was trained on (or either is
     unknown); else one line naming both, for tools that read a checkpoint beside a dataset."""
-    from msarnn.data import dataset_task
-
     task, trained = dataset_task(data_dir), checkpoint_task(meta)
     if task is not None and trained is not None and task != trained:
         return f"{data_dir} holds {task} demonstrations; {ckpt_dir} was trained on {trained}"

@@ -60,14 +60,17 @@ def keypoint_features(kp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class ObjectTargets:
-    """Per-step statistics of the keypoint features over the training episodes: mean, std (T_max, F; std at
-    least STD_FLOOR, the targets' scale), spread (T_max, F; the std itself) and the number of episodes with a
-    valid value, count (T_max, F)."""
+    """Per-step statistics of the keypoint features over the training episodes: mean and spread (their std),
+    (T_max, F), and the number of episodes with a valid value, count (T_max, F)."""
 
     mean: np.ndarray
-    std: np.ndarray
-    count: np.ndarray
     spread: np.ndarray
+    count: np.ndarray
+
+    @property
+    def std(self) -> np.ndarray:
+        """(T_max, F) the targets' scale: the spread, at least STD_FLOOR."""
+        return np.maximum(self.spread, STD_FLOOR)
 
     @property
     def features(self) -> int:
@@ -92,7 +95,7 @@ class ObjectTargets:
             n[:t] += v
         mean = s / np.maximum(n, 1)
         spread = np.sqrt(np.maximum(s2 / np.maximum(n, 1) - mean ** 2, 0.0))
-        return cls(mean=mean, std=np.maximum(spread, STD_FLOOR), count=n, spread=spread)
+        return cls(mean=mean, spread=spread, count=n)
 
     def episode(self, kp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One episode's keypoints (T, 2, K, 2) → normalized targets (T, F) float32 and mask (T, F) bool."""

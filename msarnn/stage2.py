@@ -282,17 +282,14 @@ def stage2_optimizer(model: MSARNN, cfg: TrainConfig, probe: ObjectProbe | None 
     second parameter group whose learning rate is that multiple of the schedule's (stage2_step); the object
     probe, when given, is a last group at the schedule's rate."""
     s = cfg.stage2
-    params = stage2_parameters(model)
-    probe_group = [] if probe is None else [{"params": list(probe.parameters()), "lr_scale": 1.0}]
-    if s.point_input_lr == 1.0 and not probe_group:
-        return torch.optim.Adam(params, lr=s.lr, weight_decay=s.weight_decay)
-    if s.point_input_lr == 1.0:
-        return torch.optim.Adam([{"params": params, "lr_scale": 1.0}, *probe_group], lr=s.lr,
-                                weight_decay=s.weight_decay)
-    point_in = [model.hlstm.lstm_left.weight_ih, model.hlstm.lstm_right.weight_ih]
-    rest = [p for p in params if all(p is not q for q in point_in)]
-    return torch.optim.Adam([{"params": rest, "lr_scale": 1.0}, {"params": point_in, "lr_scale": s.point_input_lr},
-                             *probe_group], lr=s.lr, weight_decay=s.weight_decay)
+    point_in = [] if s.point_input_lr == 1.0 else [model.hlstm.lstm_left.weight_ih, model.hlstm.lstm_right.weight_ih]
+    rest = [p for p in stage2_parameters(model) if all(p is not q for q in point_in)]
+    groups = [{"params": rest, "lr_scale": 1.0}]
+    if point_in:
+        groups.append({"params": point_in, "lr_scale": s.point_input_lr})
+    if probe is not None:
+        groups.append({"params": list(probe.parameters()), "lr_scale": 1.0})
+    return torch.optim.Adam(rest if len(groups) == 1 else groups, lr=s.lr, weight_decay=s.weight_decay)
 
 
 def lr2_at(k: int, cfg: TrainConfig) -> float:

@@ -53,6 +53,7 @@ from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-ex
 from msarnn.model import MSARNN
 from msarnn.schedules import warmup_cosine
 from msarnn.object_probe import PROBE_FILE
+from msarnn.pace import Pace, log_line
 from msarnn.stage2 import PointSampler, cache_points, evaluate_cached, make_probe, stage2_optimizer, stage2_step
 from msarnn.staged_run import StagesLog, seed_run_from_stage1
 from dataio.progress import log_above, progress
@@ -234,38 +235,6 @@ def _model_and_optimizer(cfg: TrainConfig, device, restored, log) -> tuple[MSARN
     return model, optimizer, start
 
 
-class _Pace:
-    """Seconds per step over the steps since the last log line, and the session's wall time."""
-
-    def __init__(self) -> None:
-        self.t_run = self.t_window = time.perf_counter()
-        self.steps = 0
-        self.count = 0
-
-    def step(self) -> None:
-        self.steps += 1
-        self.count += 1
-
-    def sec_per_step(self) -> float:
-        sec = (time.perf_counter() - self.t_window) / max(1, self.steps)
-        self.t_window, self.steps = time.perf_counter(), 0
-        return sec
-
-    def elapsed(self) -> str:
-        return f"{time.perf_counter() - self.t_run:.1f}"
-
-    def total(self) -> float:
-        return time.perf_counter() - self.t_run
-
-
-def _log_line(done: int, steps: int, sec: float, m: dict) -> str:
-    return (f"step {done:>6}/{steps} {sec:6.2f} s/step | loss {m['loss']:.4g} L_j {m['joint']:.4g} L_p {m['points']:.3g} "
-            + (f"L_k {m['keypoint']:.3g} " if "keypoint" in m else "")
-            + (f"L_c {m['chunk']:.3g} " if "chunk" in m else "")
-            + (f"L_o {m['object']:.3g} " if "object" in m else "")
-            + f"α {m['alpha']:.2g} lr {m['lr']:.2g}")
-
-
 @restores_sigint  # the loop's Ctrl-C handler (StopAtCheckpoint) never outlives it
 def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume: str = "auto",
           on_step: StepCallback | None = None, log: Callable[[str], None] = print, quiet: bool = False,
@@ -319,13 +288,13 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
     last_saved = start if restored is not None else -1
     stages = StagesLog(run_dir)
 
-    def log_train(done: int, metrics: dict, pace: "_Pace", label: str) -> None:
+    def log_train(done: int, metrics: dict, pace: "Pace", label: str) -> None:
         sec = pace.sec_per_step()
         losses.add({"step": done, "split": "train", **metrics, "sec_per_step": f"{sec:.4f}", "elapsed_s": pace.elapsed()})
         bar.set_postfix_str(f"{label}loss {metrics['loss']:.4g}", refresh=False)
-        log(_log_line(done, total, sec, metrics))
+        log(log_line(done, total, sec, metrics))
 
-    def log_val(done: int, metrics: dict, alpha: float, lr: float, pace: "_Pace") -> None:
+    def log_val(done: int, metrics: dict, alpha: float, lr: float, pace: "Pace") -> None:
         losses.add({"step": done, "split": "val", **metrics, "alpha": alpha, "lr": lr, "elapsed_s": pace.elapsed()})
         log(f"  val @ {done}: loss {metrics['loss']:.4g} motor MSE {metrics['motor']:.4g} L_p {metrics['points']:.3g}"
             + (f" L_o {metrics['object']:.3g}" if "object" in metrics else ""))
@@ -348,7 +317,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         ckpt_io.prune_checkpoints(run_dir, cfg.run.keep_checkpoints, keep_steps=stage_ends)  # a stage's last survives
 
     # ---- stage 1: the whole model
-    pace = _Pace()
+    pace = Pace()
     stop = StopAtCheckpoint(log)  # Ctrl-C: finish the step, checkpoint, stop (msarnn.interrupts)
     model.train()
     for step in range(start, s1):
@@ -388,7 +357,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         points = PointSampler(cache, train_idx, normalizer, data, cfg)
         log(f"stage 2: updates {k0 + 1}..{cfg.stage2.steps} (≈{points.epochs(cfg.stage2.steps):.0f} epochs of whole "
             f"episodes), encoder frozen")
-        pace = _Pace()
+        pace = Pace()
         for k in range(k0, cfg.stage2.steps):
             train_metrics = stage2_step(model, optimizer2, points.batch(k).to(device), k, cfg, probe)
             done, last = s1 + k + 1, k + 1 == cfg.stage2.steps
@@ -424,7 +393,7 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         log(f"stage 3: updates {k0 + 1}..{cfg.stage3.steps} of the whole model on "
             f"{'whole episodes' if cfg.stage3.window == 0 else f'{cfg.stage3.window}-step windows'}, "
             f"batch {cfg.stage3.batch_size}, lr {cfg.stage3.lr:g}")
-        pace = _Pace()
+        pace = Pace()
         for k in range(k0, cfg.stage3.steps):
             done, last = s2end + k + 1, k + 1 == cfg.stage3.steps
             train_metrics = train_step(model, optimizer3, sampler3.batch(done - 1).to(device), done - 1, cfg,

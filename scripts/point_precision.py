@@ -80,7 +80,11 @@ def main() -> None:
         sys.exit(f"point_precision: {e}")
     from msarnn.checkpoint import task_mismatch
 
-    if (wrong := task_mismatch({"task": policy.task}, args.policy, args.data)) is not None:
+    try:
+        wrong = task_mismatch({"task": policy.task}, args.policy, args.data)
+    except DatasetError as e:
+        sys.exit(f"point_precision: {e}")
+    if wrong is not None:
         sys.exit(f"point_precision: {wrong}: the points are tied to that task's keypoints")
     if len(paths) < 3:
         sys.exit(f"point_precision: {args.data}: {len(paths)} episodes; at least 3 are needed")
@@ -89,7 +93,10 @@ def main() -> None:
     h, w = policy.config.image_height, policy.config.image_width
     pts, kps = [], []
     for path in paths:
-        ep = load_episode(path)
+        try:
+            ep = load_episode(path)
+        except DatasetError as e:
+            sys.exit(f"point_precision: {e}")
         if ep.keypoints_px is None:
             sys.exit(f"point_precision: {path}: no keypoints_px (a twin dataset records them; a real robot's does not)")
         pl, pr = policy.episode_points(ep.left, ep.right)

@@ -83,7 +83,11 @@ def main() -> None:
         sys.exit(f"state_probe: {e}")
     from msarnn.checkpoint import task_mismatch
 
-    if (wrong := task_mismatch(ck.meta, ckpt_dir, args.data)) is not None:
+    try:
+        wrong = task_mismatch(ck.meta, ckpt_dir, args.data)
+    except DatasetError as e:
+        sys.exit(f"state_probe: {e}")
+    if wrong is not None:
         sys.exit(f"state_probe: {wrong}: pass the checkpoint's own --data")
     names = {p.name: p for p in paths}
     split = {k: ck.meta.get("data", {}).get(k) or [] for k in ("train_episodes", "val_episodes")}
@@ -100,7 +104,10 @@ def main() -> None:
     norm = ck.normalizer
     states, kps = {}, {}
     for name in split["train_episodes"] + split["val_episodes"]:
-        ep = load_episode(names[name])
+        try:
+            ep = load_episode(names[name])
+        except DatasetError as e:
+            sys.exit(f"state_probe: {e}")
         if ep.keypoints_px is None:
             sys.exit(f"state_probe: {names[name]}: no keypoints_px (a twin dataset records them; a real robot's does not)")
         pl, pr = policy.episode_points(ep.left, ep.right)

@@ -45,3 +45,13 @@ def test_another_tasks_demonstrations_are_refused(tmp_path, script):
                         str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "holds place_coffee demonstrations" in r.stderr and "take_kettle" in r.stderr
+
+
+@pytest.mark.parametrize("script", ["state_probe", "point_precision"])
+def test_a_truncated_episode_is_a_one_line_error(tmp_path, script):
+    path = next(write_task_episode(tmp_path, "take_kettle").glob("episode_*.npz"))
+    path.write_bytes(path.read_bytes()[:200])
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{script}.py"), "--policy",
+                        str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "truncated episode file" in r.stderr and "Traceback" not in r.stderr
