@@ -55,6 +55,27 @@ def test_builtin_visual_distractors_include_moving_ones_in_some_episodes():
     assert all(2 <= sum(d.motion == "static" for d in sp.distractors) <= 3 for sp in specs)
 
 
+VALIDATION = ("validation", "validation_distance_100", "validation_distance_150", "validation_disturbed")
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_validation_files_have_seeds_no_evaluation_file_uses(task):
+    """Recipes are chosen on validation files: every task has the four, each with a seed of its own."""
+    evaluation = {p.stem: load_scenario(p) for p in (SCEN / task).glob("*.toml") if not p.stem.startswith("validation")}
+    eval_seeds = {s.seed for s in evaluation.values()}
+    seeds = set()
+    for name in VALIDATION:
+        s = load_scenario(SCEN / task / f"{name}.toml")
+        assert s.task == task and s.seed not in eval_seeds, name
+        seeds.add(s.seed)
+    assert len(seeds) == len(VALIDATION)  # and none shares another validation file's seed
+    disturbed = load_scenario(SCEN / task / "validation_disturbed.toml").episode_specs()
+    plain = load_scenario(SCEN / task / "validation.toml")
+    assert all(sp.lighting.intensity not in (0.5, 1.0) and sp.background.kind == "board" and sp.distractors
+               for sp in disturbed)  # disturbed, and not with low_light's intensity
+    assert plain.start == load_scenario(SCEN / task / "validation_disturbed.toml").start
+
+
 def test_builtin_sweeps_cover_the_papers_tables():
     t3 = load_sweep(SCEN / "sweeps" / "table3.toml")
     assert len(t3.scenarios) == 16 and sum(s.episodes for s in t3.scenarios) == 560  # as Table III
