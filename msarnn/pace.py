@@ -25,11 +25,12 @@ class Pace:
         self.t_window, self.steps = time.perf_counter(), 0
         return sec
 
-    def elapsed(self) -> str:
-        return f"{time.perf_counter() - self.t_run:.1f}"
-
     def total(self) -> float:
         return time.perf_counter() - self.t_run
+
+    def elapsed(self) -> str:
+        """total() as the loss log writes it."""
+        return f"{self.total():.1f}"
 
 
 def log_line(done: int, steps: int, sec: float, m: dict) -> str:

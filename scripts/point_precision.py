@@ -70,7 +70,7 @@ def main() -> None:
     import torch
 
     from dataio.dataset import DatasetError, list_episodes, load_episode
-    from msarnn.checkpoint import CheckpointError
+    from msarnn.checkpoint import CheckpointError, task_mismatch
     from msarnn.policy import MSARNNPolicy
 
     try:
@@ -78,8 +78,6 @@ def main() -> None:
         policy = MSARNNPolicy.from_checkpoint(args.policy, warmup=False)
     except (DatasetError, CheckpointError) as e:
         sys.exit(f"point_precision: {e}")
-    from msarnn.checkpoint import task_mismatch
-
     try:
         wrong = task_mismatch({"task": policy.task}, args.policy, args.data)
     except DatasetError as e:

@@ -69,7 +69,8 @@ def main() -> None:
     import torch
 
     from dataio.dataset import DatasetError, list_episodes, load_episode
-    from msarnn.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint_dir
+    from dataio.fingerprint import dataset_fingerprint
+    from msarnn.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint_dir, task_mismatch
     from msarnn.data import model_motors
     from msarnn.object_probe import ObjectTargets
     from msarnn.policy import MSARNNPolicy
@@ -81,8 +82,6 @@ def main() -> None:
         policy = MSARNNPolicy.from_checkpoint(ckpt_dir, warmup=False)
     except (DatasetError, CheckpointError) as e:
         sys.exit(f"state_probe: {e}")
-    from msarnn.checkpoint import task_mismatch
-
     try:
         wrong = task_mismatch(ck.meta, ckpt_dir, args.data)
     except DatasetError as e:
@@ -95,8 +94,6 @@ def main() -> None:
     if not split["val_episodes"] or missing:
         sys.exit(f"state_probe: {args.data} is not the data {ckpt_dir} was trained on "
                  f"({len(missing)} of its episodes missing, e.g. {missing[:2]}); pass the checkpoint's own --data")
-    from dataio.fingerprint import dataset_fingerprint
-
     fp, then = dataset_fingerprint(args.data), ck.meta.get("data", {}).get("fingerprint")
     if then not in (None, fp):  # the same episode names, other contents (e.g. collected again elsewhere)
         print(f"state_probe: note: {args.data} ({fp}) is not the exact data {ckpt_dir} was trained on ({then}); "
