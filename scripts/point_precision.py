@@ -66,6 +66,8 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=54, help="at most this many demonstrations (default 54)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = ap.parse_args()
+    if args.episodes < 3:
+        sys.exit(f"point_precision: --episodes must be at least 3 (the read-out is fitted over episodes), got {args.episodes}")
 
     import torch
 

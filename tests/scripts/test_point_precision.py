@@ -43,3 +43,16 @@ def test_too_few_episodes_are_refused():
     pp = load_script("point_precision")
     with pytest.raises(ValueError, match="E >= 3"):
         pp.unexplained(np.zeros(2), np.zeros(2))
+
+
+@pytest.mark.parametrize("count", ["-2", "0", "2"])
+def test_an_episode_count_below_three_is_a_one_line_error(count, capsys):
+    """A negative count used to slice the list from the end and run on all but the last episodes."""
+    pp = load_script("point_precision")
+    import sys
+    argv, sys.argv = sys.argv, ["point_precision.py", "--policy", "x", "--data", "y", "--episodes", count]
+    try:
+        with pytest.raises(SystemExit, match="--episodes must be at least 3"):
+            pp.main()
+    finally:
+        sys.argv = argv
