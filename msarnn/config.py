@@ -137,6 +137,9 @@ class StageTwoConfig:
     object_weight: float = 0.0     # twin-only: weight of the object probe's term (msarnn.object_probe: a linear read-out
                                    # of the motor LSTM's state predicts where the keypoints are in this episode against
                                    # the average demonstration at the same step); needs keypoints_px. 0 = off (the recipe's)
+    point_noise: float = 0.0       # std of Gaussian noise added per step and coordinate to the cached points fed to the
+                                   # HLSTM (image fractions, [0, 1]; L_p's targets stay clean): so that the recurrent core
+                                   # cannot tell a training episode by its points' fine detail. 0 = off (the recipe's)
     copies: int = 3                # colour-jittered copies per training episode, besides the clean one
     points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
                                    # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
@@ -334,6 +337,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(s2.copies >= 0, f"[stage2] copies must be ≥ 0, got {s2.copies}")
     need(0.0 <= s2.object_weight <= 100.0 and math.isfinite(s2.object_weight),
          f"[stage2] object_weight must be in [0, 100] (0 = no object probe), got {s2.object_weight}")
+    need(0 <= s2.point_noise <= 0.1 and math.isfinite(s2.point_noise),
+         f"[stage2] point_noise must be in [0, 0.1] (a std in image fractions), got {s2.point_noise}")
     need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),
          f"[stage2] point_input_lr must be in (0, 100], got {s2.point_input_lr}")
     need(s2.approach_copies >= 0, f"[stage2] approach_copies must be ≥ 0, got {s2.approach_copies}")

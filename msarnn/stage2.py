@@ -22,8 +22,8 @@ recurrent core sees the points move as they do when the light changes. Validatio
 
 Batches (`PointSampler.batch(k)`): B = stage2.batch_size whole training episodes (a fresh permutation
 every epoch, as msarnn.data), each with a random one of its copies, padded and masked; motor inputs
-with the recipe's input noise (data.motor_noise per step, data.motor_offset_noise per sequence),
-targets clean. A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
+with the recipe's input noise (data.motor_noise per step, data.motor_offset_noise per sequence), point
+inputs with stage2.point_noise per step and coordinate (0 in the recipe), targets clean. A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
 
 Loss: the project's L = L_j + α·L_p (msarnn.loss) with α = stage2.alpha; the point targets are the
 cached points at t+1 (fixed: the encoder does not move). The chunk head, when the model has one,
@@ -152,11 +152,13 @@ class PointBatch:
     mask: torch.Tensor      # (B, T) bool
     object_target: torch.Tensor | None = None  # (B, T, F) the object probe's targets (msarnn.object_probe), or None
     object_mask: torch.Tensor | None = None    # (B, T, F) bool
+    points_in: torch.Tensor | None = None      # (B, T, 2, N, 2) the HLSTM's point input when it is not `points`
+                                               # (stage2.point_noise added in training); L_p's targets stay `points`
 
     def to(self, device) -> "PointBatch":
         opt = lambda x: None if x is None else x.to(device)  # noqa: E731
         return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device),
-                          opt(self.object_target), opt(self.object_mask))
+                          opt(self.object_target), opt(self.object_mask), opt(self.points_in))
 
 
 def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int],
@@ -226,6 +228,9 @@ class PointSampler:
             noise = rng.standard_normal(size=(b, t, dim)) * d.motor_noise
             noise = noise + rng.standard_normal(size=(b, 1, dim)) * d.motor_offset_noise
             batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
+        if cfg.stage2.point_noise > 0:
+            noise = rng.standard_normal(size=tuple(batch.points.shape)) * cfg.stage2.point_noise
+            batch.points_in = batch.points + torch.from_numpy(noise.astype(np.float32))
         return batch
 
     def epochs(self, steps: int) -> float:
@@ -256,7 +261,8 @@ def make_probe(model: MSARNN, data: EpisodeData, cfg: TrainConfig) -> ObjectProb
 
 def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Tensor]:
     p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
-    seq = model.hlstm.sequence(p_left, p_right, batch.motor_in)
+    fed = batch.points if batch.points_in is None else batch.points_in
+    seq = model.hlstm.sequence(fed[:, :, 0], fed[:, :, 1], batch.motor_in)
     chunk = None
     if model.config.chunk_horizon > 0:
         b, t = batch.motor.shape[:2]

@@ -206,6 +206,11 @@ def test_a_synthesised_longer_approach_drives_the_extra_distance_first_in_both_b
 
 def test_stage2_trains_on_synthesised_approaches_deterministically(data, tmp_path):
     cfg = replace(staged_config(), stage2=replace(staged_config().stage2, approach_copies=1, approach_extend=0.3))
+    assert_deterministic_and_not_plain(cfg, data, tmp_path)
+
+
+def assert_deterministic_and_not_plain(cfg, data, tmp_path):
+    """Two runs of `cfg` give bit-identical weights; the plain staged config gives other recurrent weights."""
     a = train(cfg, data, tmp_path / "a", quiet=True, log=lambda m: None)
     b = train(cfg, data, tmp_path / "b", quiet=True, log=lambda m: None)
     wa, wb = weights(a.checkpoint), weights(b.checkpoint)
@@ -243,3 +248,25 @@ def test_point_input_lr_moves_only_the_point_lstms_input_weights_faster(data, tm
     assert all(torch.equal(a[k], b[k]) for k in a)
     with pytest.raises(ConfigError, match=r"point_input_lr must be in \(0, 100\]"):
         validate(apply_dict(tiny_train_config(), {"stage2": {"point_input_lr": 0}}))
+
+
+def test_point_noise_perturbs_the_point_inputs_only_and_is_a_function_of_the_seed(data, tmp_path):
+    """[stage2] point_noise = σ: the batch's point inputs are its cached points plus per-step Gaussian noise of
+    std σ (L_p's targets stay the clean points); the same seed gives the same weights, and they differ from a
+    run without it."""
+    from msarnn.data import MotorNormalizer, load_episodes
+    from msarnn.stage2 import PointCache, PointSampler
+
+    cfg = replace(staged_config(), stage2=replace(staged_config().stage2, point_noise=0.01))
+    eps = load_episodes(data, cfg.model.image_height, cfg.model.image_width)
+    torch.manual_seed(0)
+    cache = PointCache({e: [torch.rand(eps.motor[e].shape[0], 2, 3, 2)] for e in range(len(eps))})
+    norm = MotorNormalizer.fit([eps.motor[e] for e in range(len(eps))], base_frame=cfg.data.base_frame)
+    batch = PointSampler(cache, list(range(len(eps))), norm, eps, cfg).batch(0)
+    diff = (batch.points_in - batch.points)[batch.mask]
+    assert 0.008 < float(diff.std()) < 0.012 and abs(float(diff.mean())) < 0.002
+    plain = PointSampler(cache, list(range(len(eps))), norm, eps, staged_config()).batch(0)
+    assert plain.points_in is None and torch.equal(plain.points, batch.points)
+    assert_deterministic_and_not_plain(cfg, data, tmp_path)
+    with pytest.raises(ConfigError, match=r"point_noise must be in \[0, 0.1\]"):
+        validate(apply_dict(tiny_train_config(), {"stage2": {"point_noise": -0.01}}))
