@@ -140,6 +140,11 @@ class StageTwoConfig:
     point_noise: float = 0.0       # std of Gaussian noise added per step and coordinate to the cached points fed to the
                                    # HLSTM (image fractions, [0, 1]; L_p's targets stay clean): so that the recurrent core
                                    # cannot tell a training episode by its points' fine detail. 0 = off (the recipe's)
+    free_run: float = 0.0          # share of each batch's sequences whose motor input after step 0 is the model's own
+                                   # previous prediction (detached; msarnn.stage2._free_running) instead of the
+                                   # demonstration's state, targets the demonstration's: teacher forcing lets the core
+                                   # read where to go from the motor history, which the online policy never has.
+                                   # 0 = teacher-forced throughout (the recipe's)
     copies: int = 3                # colour-jittered copies per training episode, besides the clean one
     points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
                                    # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
@@ -337,6 +342,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(s2.copies >= 0, f"[stage2] copies must be ≥ 0, got {s2.copies}")
     need(0.0 <= s2.object_weight <= 100.0 and math.isfinite(s2.object_weight),
          f"[stage2] object_weight must be in [0, 100] (0 = no object probe), got {s2.object_weight}")
+    need(0 <= s2.free_run <= 1 and math.isfinite(s2.free_run),
+         f"[stage2] free_run must be in [0, 1] (a share of the batch's sequences), got {s2.free_run}")
     need(0 <= s2.point_noise <= 0.1 and math.isfinite(s2.point_noise),
          f"[stage2] point_noise must be in [0, 0.1] (a std in image fractions), got {s2.point_noise}")
     need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),

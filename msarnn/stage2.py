@@ -23,7 +23,9 @@ recurrent core sees the points move as they do when the light changes. Validatio
 Batches (`PointSampler.batch(k)`): B = stage2.batch_size whole training episodes (a fresh permutation
 every epoch, as msarnn.data), each with a random one of its copies, padded and masked; motor inputs
 with the recipe's input noise (data.motor_noise per step, data.motor_offset_noise per sequence), point
-inputs with stage2.point_noise per step and coordinate (0 in the recipe), targets clean. A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
+inputs with stage2.point_noise per step and coordinate (0 in the recipe), targets clean; with
+stage2.free_run = p, a share p of the sequences (drawn per sequence) read their own previous motor
+prediction as the motor input after step 0 (`_free_running`; 0 in the recipe). A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
 
 Loss: the project's L = L_j + α·L_p (msarnn.loss) with α = stage2.alpha; the point targets are the
 cached points at t+1 (fixed: the encoder does not move). The chunk head, when the model has one,
@@ -154,11 +156,13 @@ class PointBatch:
     object_mask: torch.Tensor | None = None    # (B, T, F) bool
     points_in: torch.Tensor | None = None      # (B, T, 2, N, 2) the HLSTM's point input when it is not `points`
                                                # (stage2.point_noise added in training); L_p's targets stay `points`
+    free: torch.Tensor | None = None           # (B,) bool: sequences whose motor input after step 0 is the model's
+                                               # own previous prediction (stage2.free_run), or None
 
     def to(self, device) -> "PointBatch":
         opt = lambda x: None if x is None else x.to(device)  # noqa: E731
         return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device),
-                          opt(self.object_target), opt(self.object_mask), opt(self.points_in))
+                          opt(self.object_target), opt(self.object_mask), opt(self.points_in), opt(self.free))
 
 
 def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int],
@@ -231,6 +235,8 @@ class PointSampler:
         if cfg.stage2.point_noise > 0:
             noise = rng.standard_normal(size=tuple(batch.points.shape)) * cfg.stage2.point_noise
             batch.points_in = batch.points + torch.from_numpy(noise.astype(np.float32))
+        if cfg.stage2.free_run > 0:
+            batch.free = torch.from_numpy(rng.random(batch.motor.shape[0]) < cfg.stage2.free_run)
         return batch
 
     def epochs(self, steps: int) -> float:
@@ -262,12 +268,43 @@ def make_probe(model: MSARNN, data: EpisodeData, cfg: TrainConfig) -> ObjectProb
 def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Tensor]:
     p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
     fed = batch.points if batch.points_in is None else batch.points_in
-    seq = model.hlstm.sequence(fed[:, :, 0], fed[:, :, 1], batch.motor_in)
+    if batch.free is not None and bool(batch.free.any()):
+        seq = _free_running(model, fed[:, :, 0], fed[:, :, 1], batch)
+    else:
+        seq = model.hlstm.sequence(fed[:, :, 0], fed[:, :, 1], batch.motor_in)
     chunk = None
     if model.config.chunk_horizon > 0:
         b, t = batch.motor.shape[:2]
         chunk = model.chunk_head(seq.h_motor).reshape(b, t, model.config.chunk_horizon, model.config.motor_dim)
     return SequenceOutput(p_left, p_right, seq.pred_left, seq.pred_right, seq.pred_motor, chunk), seq.h_motor
+
+
+def _free_running(model: MSARNN, p_left: torch.Tensor, p_right: torch.Tensor, batch: PointBatch):
+    """The HLSTM step by step where the sequences `batch.free` read, from step 1 on, their own previous motor
+    prediction (detached, plus the input noise the batch drew for that step) instead of the demonstration's
+    motor state: as the online policy, whose next observed state is where its last target took the robot.
+    The targets stay the demonstration's next states, so an error made early is to be corrected, not
+    carried: a recurrent core that reads the demonstration's motor history for where to go (a lateral
+    drive, the object's depth) finds none there and must read the points. Other sequences are
+    teacher-forced as in `HierarchicalLSTM.sequence`. Returns its SequencePredictions."""
+    from msarnn.hlstm import SequencePredictions
+
+    b, t = batch.motor.shape[:2]
+    state = model.hlstm.initial_state(b, batch.motor.device)
+    noise = batch.motor_in - batch.motor
+    free = batch.free.to(batch.motor.device)[:, None]
+    outs_l, outs_r, outs_j, hs = [], [], [], []
+    prev = None
+    for i in range(t):
+        m_in = batch.motor_in[:, i] if prev is None else torch.where(free, prev.detach() + noise[:, i], batch.motor_in[:, i])
+        pl, pr, pj, state = model.hlstm.step(p_left[:, i], p_right[:, i], m_in, state)
+        outs_l.append(pl)
+        outs_r.append(pr)
+        outs_j.append(pj)
+        hs.append(state.h_motor)
+        prev = pj
+    return SequencePredictions(torch.stack(outs_l, 1), torch.stack(outs_r, 1), torch.stack(outs_j, 1),
+                               torch.stack(hs, 1), state)
 
 
 def forward_cached(model: MSARNN, batch: PointBatch) -> SequenceOutput:

@@ -270,3 +270,36 @@ def test_point_noise_perturbs_the_point_inputs_only_and_is_a_function_of_the_see
     assert_deterministic_and_not_plain(cfg, data, tmp_path)
     with pytest.raises(ConfigError, match=r"point_noise must be in \[0, 0.1\]"):
         validate(apply_dict(tiny_train_config(), {"stage2": {"point_noise": -0.01}}))
+
+
+def test_free_running_sequences_read_their_own_previous_prediction(data, tmp_path):
+    """[stage2] free_run: a free sequence's motor input after step 0 is its own previous prediction (detached)
+    plus the batch's input noise for that step; a teacher-forced one computes what `sequence` computes; the
+    share is drawn per sequence from the batch's seed; training with it is deterministic and differs."""
+    from msarnn.hlstm import HierarchicalLSTM
+    from msarnn.stage2 import PointBatch, _free_running
+
+    torch.manual_seed(0)
+    hl = HierarchicalLSTM(3, 13, 8, 8)
+    model = type("M", (), {"hlstm": hl})()
+    b, t = 3, 9
+    pts = torch.rand(b, t, 3, 2)
+    motor = torch.randn(b, t, 13)
+    motor_in = motor + 0.1 * torch.randn(b, t, 13)
+    free = torch.tensor([True, False, True])
+    batch = PointBatch(torch.stack([pts, pts], 2), motor, motor_in, torch.ones(b, t, dtype=torch.bool), free=free)
+    out = _free_running(model, pts, pts, batch)
+    ref = hl.sequence(pts, pts, motor_in)
+    assert torch.allclose(out.pred_motor[1], ref.pred_motor[1], atol=1e-6)     # teacher-forced row
+    assert not torch.allclose(out.pred_motor[0], ref.pred_motor[0], atol=1e-3)
+    state, prev = hl.initial_state(1), None                                    # free row 2, by hand
+    for i in range(t):
+        m_in = motor_in[2:3, i] if prev is None else prev + (motor_in - motor)[2:3, i]
+        _, _, prev, state = hl.step(pts[2:3, i], pts[2:3, i], m_in, state)
+        assert torch.allclose(out.pred_motor[2, i], prev[0], atol=1e-6)
+    out.pred_motor.sum().backward()                                            # the feedback is detached:
+    assert hl.head_motor.weight.grad is not None                               # gradients flow per step only
+    cfg = replace(staged_config(), stage2=replace(staged_config().stage2, free_run=0.5))
+    assert_deterministic_and_not_plain(cfg, data, tmp_path)
+    with pytest.raises(ConfigError, match=r"free_run must be in \[0, 1\]"):
+        validate(apply_dict(tiny_train_config(), {"stage2": {"free_run": 1.5}}))
