@@ -15,7 +15,6 @@ robot's demonstrations have no keypoints.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -71,21 +70,12 @@ def main() -> None:
 
     import torch
 
-    from dataio.dataset import DatasetError, list_episodes, load_episode
-    from msarnn.checkpoint import CheckpointError, task_mismatch
-    from msarnn.policy import MSARNNPolicy
+    from dataio.dataset import DatasetError, load_episode
+    from studies.diagnostic_io import open_policy_on_data, print_rows
 
-    try:
-        paths = list_episodes(args.data)[:args.episodes]
-        policy = MSARNNPolicy.from_checkpoint(args.policy, warmup=False)
-    except (DatasetError, CheckpointError) as e:
-        sys.exit(f"point_precision: {e}")
-    try:
-        wrong = task_mismatch({"task": policy.task}, args.policy, args.data)
-    except DatasetError as e:
-        sys.exit(f"point_precision: {e}")
-    if wrong is not None:
-        sys.exit(f"point_precision: {wrong}: the points are tied to that task's keypoints")
+    opened = open_policy_on_data("point_precision", args.policy, args.data,
+                                 why="the points are tied to that task's keypoints")
+    paths, policy = opened.paths[:args.episodes], opened.policy
     if len(paths) < 3:
         sys.exit(f"point_precision: {args.data}: {len(paths)} episodes; at least 3 are needed")
     if any(t < 0 for t in args.steps):
@@ -107,18 +97,11 @@ def main() -> None:
         rows = precision_table(np.stack([p[:n] for p in pts]), np.stack([k[:n] for k in kps]), args.steps, (h, w))
     except ValueError as e:
         sys.exit(f"point_precision: --steps: {e}")
-    print(f"{args.policy} on {len(paths)} demonstrations of {args.data} ({h}x{w} input):")
-    print("| eye | keypoint | step | axis | keypoint spread (px) | not explained by its point (px) | explained |")
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['eye']} | {r['keypoint']} | {r['step']} | {r['axis']} | {r['spread_px']:.2f} | "
-              f"{r['unexplained_px']:.2f} | {r['explained']:.2f} |")
-    if args.json:
-        from dataio.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(rows, indent=1))
-
+    print_rows(f"{args.policy} on {len(paths)} demonstrations of {args.data} ({h}x{w} input):",
+               [("eye", "eye", "{}"), ("keypoint", "keypoint", "{}"), ("step", "step", "{}"), ("axis", "axis", "{}"),
+                ("keypoint spread (px)", "spread_px", "{:.2f}"),
+                ("not explained by its point (px)", "unexplained_px", "{:.2f}"), ("explained", "explained", "{:.2f}")],
+               rows, args.json)
 
 if __name__ == "__main__":
     main()

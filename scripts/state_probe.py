@@ -18,7 +18,6 @@ Twin-only: a real robot's demonstrations have no keypoints.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -68,26 +67,14 @@ def main() -> None:
 
     import torch
 
-    from dataio.dataset import DatasetError, list_episodes, load_episode
+    from dataio.dataset import DatasetError, load_episode
     from dataio.fingerprint import dataset_fingerprint
-    from msarnn.checkpoint import CheckpointError, load_checkpoint, resolve_checkpoint_dir, task_mismatch
     from msarnn.data import model_motors
     from msarnn.object_probe import ObjectTargets
-    from msarnn.policy import MSARNNPolicy
+    from studies.diagnostic_io import open_policy_on_data, print_rows
 
-    try:
-        paths = list_episodes(args.data)
-        ckpt_dir = resolve_checkpoint_dir(args.policy)
-        ck = load_checkpoint(ckpt_dir)
-        policy = MSARNNPolicy.from_checkpoint(ckpt_dir, warmup=False)
-    except (DatasetError, CheckpointError) as e:
-        sys.exit(f"state_probe: {e}")
-    try:
-        wrong = task_mismatch(ck.meta, ckpt_dir, args.data)
-    except DatasetError as e:
-        sys.exit(f"state_probe: {e}")
-    if wrong is not None:
-        sys.exit(f"state_probe: {wrong}: pass the checkpoint's own --data")
+    opened = open_policy_on_data("state_probe", args.policy, args.data, why="pass the checkpoint's own --data")
+    paths, ckpt_dir, ck, policy = opened.paths, opened.ckpt_dir, opened.checkpoint, opened.policy
     names = {p.name: p for p in paths}
     split = {k: ck.meta.get("data", {}).get(k) or [] for k in ("train_episodes", "val_episodes")}
     missing = [n for n in split["train_episodes"] + split["val_episodes"] if n not in names]
@@ -143,18 +130,11 @@ def main() -> None:
         spread = float(np.nanmean(np.where(targets.count[lo:hi, j] > 0, targets.spread[lo:hi, j], np.nan))) * scale[feat]
         out.append({"keypoint": k, "feature": feat, "spread_px": spread, "r2_train": float(r2_train[j]),
                     "r2_val": float(r2_val[j])})
-    print(f"{args.policy}: h^j read-out, steps [{lo}, {hi}), {len(train)} training / {len(val)} validation "
-          f"episodes of {args.data} ({h}x{w} input)")
-    print("| keypoint | feature | spread over the demonstrations (px, mean per-step std) | R² training | R² validation |")
-    print("|---|---|---|---|---|")
-    for r in out:
-        print(f"| {r['keypoint']} | {r['feature']} | {r['spread_px']:.2f} | {r['r2_train']:.2f} | {r['r2_val']:.2f} |")
-    if args.json:
-        from dataio.atomic import atomic_write_text
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(args.json, json.dumps(out, indent=1))
-
+    print_rows(f"{args.policy}: h^j read-out, steps [{lo}, {hi}), {len(train)} training / {len(val)} validation "
+               f"episodes of {args.data} ({h}x{w} input)",
+               [("keypoint", "keypoint", "{}"), ("feature", "feature", "{}"),
+                ("spread over the demonstrations (px, mean per-step std)", "spread_px", "{:.2f}"),
+                ("R² training", "r2_train", "{:.2f}"), ("R² validation", "r2_val", "{:.2f}")], out, args.json)
 
 if __name__ == "__main__":
     main()
