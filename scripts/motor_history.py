@@ -82,7 +82,7 @@ def main() -> None:
 
     from dataio.dataset import DatasetError, load_episode
     from msarnn.data import model_motors
-    from studies.diagnostic_io import open_policy_on_data, print_rows
+    from msarnn.diagnostic_io import open_policy_on_data, print_rows
 
     opened = open_policy_on_data("motor_history", args.policy, args.data)
     paths, ckpt_dir, ck, policy = opened.paths, opened.ckpt_dir, opened.checkpoint, opened.policy

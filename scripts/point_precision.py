@@ -71,7 +71,7 @@ def main() -> None:
     import torch
 
     from dataio.dataset import DatasetError, load_episode
-    from studies.diagnostic_io import open_policy_on_data, print_rows
+    from msarnn.diagnostic_io import open_policy_on_data, print_rows
 
     opened = open_policy_on_data("point_precision", args.policy, args.data,
                                  why="the points are tied to that task's keypoints")

@@ -71,7 +71,7 @@ def main() -> None:
     from dataio.fingerprint import dataset_fingerprint
     from msarnn.data import model_motors
     from msarnn.object_probe import ObjectTargets
-    from studies.diagnostic_io import open_policy_on_data, print_rows
+    from msarnn.diagnostic_io import open_policy_on_data, print_rows
 
     opened = open_policy_on_data("state_probe", args.policy, args.data, why="pass the checkpoint's own --data")
     paths, ckpt_dir, ck, policy = opened.paths, opened.ckpt_dir, opened.checkpoint, opened.policy
