@@ -7,9 +7,11 @@
 One "update" = forward over B whole episodes of T steps + the project's loss (msarnn.loss) + backward
 + Adam step, on random points and motors (the cost does not depend on the values). `loop` is
 `MSARNN.forward`'s way (`HierarchicalLSTM.step` per step, heads inside the loop); `sequence` is
-`HierarchicalLSTM.sequence` as stage 2 uses it (msarnn.stage2.forward_cached). Both measured
-alternately in one run, so a shared machine's load hits both alike; medians and their ratio are
-printed, and the largest output difference between the two as a check that they compute the same.
+`HierarchicalLSTM.sequence` as stage 2 uses it (msarnn.stage2.forward_cached); `free` is a
+free-running stage 2's (`[stage2] free_run = 1`, msarnn.stage2._free_running: each step's motor input
+is the previous prediction, so a step loop). All measured alternately in one run, so a shared
+machine's load hits them alike; medians and the ratios to `sequence` are printed, and the largest
+output difference between loop and sequence as a check that they compute the same.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ import torch
 from msarnn.hlstm import HierarchicalLSTM
 from msarnn.loss import msarnn_loss
 from msarnn.model import SequenceOutput
+from msarnn.stage2 import PointBatch, _free_running
 
 
 def loop_forward(hl: HierarchicalLSTM, pl, pr, m):
@@ -36,6 +39,14 @@ def loop_forward(hl: HierarchicalLSTM, pl, pr, m):
 
 def seq_forward(hl: HierarchicalLSTM, pl, pr, m):
     s = hl.sequence(pl, pr, m)
+    return s.pred_left, s.pred_right, s.pred_motor
+
+
+def free_forward(hl: HierarchicalLSTM, pl, pr, m):
+    b, t = m.shape[:2]
+    batch = PointBatch(torch.stack([pl, pr], 2), m, m, torch.ones(b, t, dtype=torch.bool),
+                       free=torch.ones(b, dtype=torch.bool))
+    s = _free_running(type("Model", (), {"hlstm": hl})(), pl, pr, batch)
     return s.pred_left, s.pred_right, s.pred_motor
 
 
@@ -67,15 +78,16 @@ def main() -> int:
         m = torch.randn(b, args.steps, 13)
         with torch.no_grad():
             diff = max(float((x - y).abs().max()) for x, y in zip(loop_forward(hl, pl, pr, m), seq_forward(hl, pl, pr, m)))
-        times = {"loop": [], "sequence": []}
+        times = {"loop": [], "sequence": [], "free": []}
         for r in range(args.repeats + 1):
-            for name, fwd in (("loop", loop_forward), ("sequence", seq_forward)):
+            for name, fwd in (("loop", loop_forward), ("sequence", seq_forward), ("free", free_forward)):
                 t = update(hl, opt, fwd, pl, pr, m)
                 if r > 0:  # the first round warms up the allocator
                     times[name].append(t)
-        a, s = statistics.median(times["loop"]), statistics.median(times["sequence"])
-        print(f"B = {b:>3}: loop {a:.3f} s/update, sequence {s:.3f} s/update (median of {args.repeats}); "
-              f"ratio {a / s:.2f}x; max output difference {diff:.1e}")
+        a, s, f = (statistics.median(times[k]) for k in ("loop", "sequence", "free"))
+        print(f"B = {b:>3}: loop {a:.3f} s/update, sequence {s:.3f} s/update, free-running {f:.3f} s/update "
+              f"(median of {args.repeats}); loop/sequence {a / s:.2f}x, free/sequence {f / s:.2f}x; "
+              f"max output difference {diff:.1e}")
     return 0
 
 
