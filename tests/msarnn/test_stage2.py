@@ -301,5 +301,15 @@ def test_free_running_sequences_read_their_own_previous_prediction(data, tmp_pat
     assert hl.head_motor.weight.grad is not None                               # gradients flow per step only
     cfg = replace(staged_config(), stage2=replace(staged_config().stage2, free_run=0.5))
     assert_deterministic_and_not_plain(cfg, data, tmp_path)
+
+    def stop_at(done, metrics):
+        if done == 8:
+            raise Stop
+
+    with pytest.raises(Stop):                                                  # killed mid stage 2, resumed
+        train(cfg, data, tmp_path / "cut", quiet=True, log=lambda m: None, on_step=stop_at)
+    resumed = train(cfg, data, tmp_path / "cut", quiet=True, log=lambda m: None)
+    a, b_ = weights(tmp_path / "a" / "checkpoints" / resumed.checkpoint.name), weights(resumed.checkpoint)
+    assert resumed.resumed_from == 7 and all(torch.equal(a[k], b_[k]) for k in a)
     with pytest.raises(ConfigError, match=r"free_run must be in \[0, 1\]"):
         validate(apply_dict(tiny_train_config(), {"stage2": {"free_run": 1.5}}))
