@@ -43,10 +43,11 @@ import torch
 
 from msarnn.config import TrainConfig
 from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, zoom_out
-from msarnn.schedules import warmup_cosine
+from msarnn.hlstm import SequencePredictions
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
 from msarnn.object_probe import ObjectProbe, ObjectTargets, probe_loss
+from msarnn.schedules import warmup_cosine
 
 
 @dataclass
@@ -286,9 +287,8 @@ def _free_running(model: MSARNN, p_left: torch.Tensor, p_right: torch.Tensor, ba
     The targets stay the demonstration's next states, so an error made early is to be corrected, not
     carried: a recurrent core that reads the demonstration's motor history for where to go (a lateral
     drive, the object's depth) finds none there and must read the points. Other sequences are
-    teacher-forced as in `HierarchicalLSTM.sequence`. Returns its SequencePredictions."""
-    from msarnn.hlstm import SequencePredictions
-
+    teacher-forced as in `HierarchicalLSTM.sequence`. Returns its SequencePredictions. (Validation,
+    `evaluate_cached`, stays teacher-forced: its losses compare across runs with and without this.)"""
     b, t = batch.motor.shape[:2]
     state = model.hlstm.initial_state(b, batch.motor.device)
     noise = batch.motor_in - batch.motor
