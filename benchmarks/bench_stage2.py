@@ -8,7 +8,7 @@ One "update" = forward over B whole episodes of T steps + the project's loss (ms
 + Adam step, on random points and motors (the cost does not depend on the values). `loop` is
 `MSARNN.forward`'s way (`HierarchicalLSTM.step` per step, heads inside the loop); `sequence` is
 `HierarchicalLSTM.sequence` as stage 2 uses it (msarnn.stage2.forward_cached); `free` is a
-free-running stage 2's (`[stage2] free_run = 1`, msarnn.stage2._free_running: each step's motor input
+free-running stage 2's (`[stage2] free_run = 1`, msarnn.stage2.free_running: each step's motor input
 is the previous prediction, so a step loop). All measured alternately in one run, so a shared
 machine's load hits them alike; medians and the ratios to `sequence` are printed, and the largest
 output difference between loop and sequence as a check that they compute the same.
@@ -24,7 +24,7 @@ import torch
 from msarnn.hlstm import HierarchicalLSTM
 from msarnn.loss import msarnn_loss
 from msarnn.model import SequenceOutput
-from msarnn.stage2 import PointBatch, _free_running
+from msarnn.stage2 import free_running
 
 
 def loop_forward(hl: HierarchicalLSTM, pl, pr, m):
@@ -43,10 +43,7 @@ def seq_forward(hl: HierarchicalLSTM, pl, pr, m):
 
 
 def free_forward(hl: HierarchicalLSTM, pl, pr, m):
-    b, t = m.shape[:2]
-    batch = PointBatch(torch.stack([pl, pr], 2), m, m, torch.ones(b, t, dtype=torch.bool),
-                       free=torch.ones(b, dtype=torch.bool))
-    s = _free_running(type("Model", (), {"hlstm": hl})(), pl, pr, batch)
+    s = free_running(hl, pl, pr, m, torch.ones(m.shape[0], dtype=torch.bool))
     return s.pred_left, s.pred_right, s.pred_motor
 
 

@@ -141,7 +141,7 @@ class StageTwoConfig:
                                    # HLSTM (image fractions, [0, 1]; L_p's targets stay clean): so that the recurrent core
                                    # cannot tell a training episode by its points' fine detail. 0 = off (the recipe's)
     free_run: float = 0.0          # share of each batch's sequences whose motor input after step 0 is the model's own
-                                   # previous prediction (detached; msarnn.stage2._free_running) instead of the
+                                   # previous prediction (detached; msarnn.stage2.free_running) instead of the
                                    # demonstration's state, targets the demonstration's: teacher forcing lets the core
                                    # read where to go from the motor history, which the online policy never has.
                                    # 0 = teacher-forced throughout (the recipe's)

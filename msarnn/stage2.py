@@ -25,7 +25,7 @@ every epoch, as msarnn.data), each with a random one of its copies, padded and m
 with the recipe's input noise (data.motor_noise per step, data.motor_offset_noise per sequence), point
 inputs with stage2.point_noise per step and coordinate (0 in the recipe), targets clean; with
 stage2.free_run = p, a share p of the sequences (drawn per sequence) read their own previous motor
-prediction as the motor input after step 0 (`_free_running`; 0 in the recipe). A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
+prediction as the motor input after step 0 (`free_running`; 0 in the recipe). A pure function of (seed, k): a resumed stage 2 repeats the uninterrupted one.
 
 Loss: the project's L = L_j + α·L_p (msarnn.loss) with α = stage2.alpha; the point targets are the
 cached points at t+1 (fixed: the encoder does not move). The chunk head, when the model has one,
@@ -270,7 +270,8 @@ def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Te
     p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
     fed = batch.points if batch.points_in is None else batch.points_in
     if batch.free is not None and bool(batch.free.any()):
-        seq = _free_running(model, fed[:, :, 0], fed[:, :, 1], batch)
+        seq = free_running(model.hlstm, fed[:, :, 0], fed[:, :, 1], batch.motor_in, batch.free,
+                           batch.motor_in - batch.motor)
     else:
         seq = model.hlstm.sequence(fed[:, :, 0], fed[:, :, 1], batch.motor_in)
     chunk = None
@@ -280,24 +281,26 @@ def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Te
     return SequenceOutput(p_left, p_right, seq.pred_left, seq.pred_right, seq.pred_motor, chunk), seq.h_motor
 
 
-def _free_running(model: MSARNN, p_left: torch.Tensor, p_right: torch.Tensor, batch: PointBatch):
-    """The HLSTM step by step where the sequences `batch.free` read, from step 1 on, their own previous motor
-    prediction (detached, plus the input noise the batch drew for that step) instead of the demonstration's
-    motor state: as the online policy, whose next observed state is where its last target took the robot.
-    The targets stay the demonstration's next states, so an error made early is to be corrected, not
-    carried: a recurrent core that reads the demonstration's motor history for where to go (a lateral
-    drive, the object's depth) finds none there and must read the points. Other sequences are
-    teacher-forced as in `HierarchicalLSTM.sequence`. Returns its SequencePredictions. (Validation,
-    `evaluate_cached`, stays teacher-forced: its losses compare across runs with and without this.)"""
-    b, t = batch.motor.shape[:2]
-    state = model.hlstm.initial_state(b, batch.motor.device)
-    noise = batch.motor_in - batch.motor
-    free = batch.free.to(batch.motor.device)[:, None]
+def free_running(hlstm, p_left: torch.Tensor, p_right: torch.Tensor, motor_in: torch.Tensor, free: torch.Tensor,
+                 noise: torch.Tensor | None = None) -> SequencePredictions:
+    """`HierarchicalLSTM.sequence` where the sequences `free` (B,) bool read, from step 1 on, their own previous
+    motor prediction (detached, plus `noise` (B, T, D) at that step when given) instead of `motor_in` (B, T, D):
+    as the online policy, whose next observed state is where its last target took the robot. In stage 2 the
+    targets stay the demonstration's next states, so an error made early is to be corrected, not carried: a
+    recurrent core that reads the demonstration's motor history for where to go (a lateral drive, the
+    object's depth) finds none there and must read the points (p_left, p_right (B, T, N, 2)). Other
+    sequences are teacher-forced on `motor_in`. A step loop (HierarchicalLSTM.step). Validation,
+    `evaluate_cached`, stays teacher-forced: its losses compare across runs with and without this."""
+    b, t = motor_in.shape[:2]
+    state = hlstm.initial_state(b, motor_in.device)
+    free = free.to(motor_in.device)[:, None]
     outs_l, outs_r, outs_j, hs = [], [], [], []
     prev = None
     for i in range(t):
-        m_in = batch.motor_in[:, i] if prev is None else torch.where(free, prev.detach() + noise[:, i], batch.motor_in[:, i])
-        pl, pr, pj, state = model.hlstm.step(p_left[:, i], p_right[:, i], m_in, state)
+        m_in = motor_in[:, i]
+        if prev is not None:
+            m_in = torch.where(free, prev.detach() + (0.0 if noise is None else noise[:, i]), m_in)
+        pl, pr, pj, state = hlstm.step(p_left[:, i], p_right[:, i], m_in, state)
         outs_l.append(pl)
         outs_r.append(pr)
         outs_j.append(pj)

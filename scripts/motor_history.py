@@ -51,16 +51,18 @@ def follow(demo: np.ndarray, pred: np.ndarray) -> tuple[float, float, float]:
 
 
 def rollout(hlstm, pl, pr, motor, free: bool):
-    """Predictions (T-1, D) of R_{t+1} for t = 0..T-2 over one episode: motor (T, D) normalized, teacher-forced
-    or with the model's own previous prediction as the motor input from step 1 on."""
+    """Predictions (T, D) of R_{t+1} over one episode: pl, pr (T, N, 2), motor (T, D) normalized; teacher-forced
+    (HierarchicalLSTM.sequence) or with the model's own previous prediction as the motor input from step 1 on
+    (msarnn.stage2.free_running, as a free-running stage 2 trains it, without input noise)."""
     import torch
 
-    state, prev, out = hlstm.initial_state(1), None, []
-    for t in range(motor.shape[0] - 1):
-        m_in = motor[t:t + 1] if (prev is None or not free) else prev
-        _, _, prev, state = hlstm.step(pl[t:t + 1], pr[t:t + 1], m_in, state)
-        out.append(prev[0])
-    return torch.stack(out).numpy()
+    from msarnn.stage2 import free_running
+
+    if free:
+        seq = free_running(hlstm, pl[None], pr[None], motor[None], torch.ones(1, dtype=torch.bool))
+    else:
+        seq = hlstm.sequence(pl[None], pr[None], motor[None])
+    return seq.pred_motor[0].numpy()
 
 
 def main() -> None:

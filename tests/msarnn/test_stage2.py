@@ -277,18 +277,16 @@ def test_free_running_sequences_read_their_own_previous_prediction(data, tmp_pat
     plus the batch's input noise for that step; a teacher-forced one computes what `sequence` computes; the
     share is drawn per sequence from the batch's seed; training with it is deterministic and differs."""
     from msarnn.hlstm import HierarchicalLSTM
-    from msarnn.stage2 import PointBatch, _free_running
+    from msarnn.stage2 import free_running
 
     torch.manual_seed(0)
     hl = HierarchicalLSTM(3, 13, 8, 8)
-    model = type("M", (), {"hlstm": hl})()
     b, t = 3, 9
     pts = torch.rand(b, t, 3, 2)
     motor = torch.randn(b, t, 13)
     motor_in = motor + 0.1 * torch.randn(b, t, 13)
     free = torch.tensor([True, False, True])
-    batch = PointBatch(torch.stack([pts, pts], 2), motor, motor_in, torch.ones(b, t, dtype=torch.bool), free=free)
-    out = _free_running(model, pts, pts, batch)
+    out = free_running(hl, pts, pts, motor_in, free, motor_in - motor)
     ref = hl.sequence(pts, pts, motor_in)
     assert torch.allclose(out.pred_motor[1], ref.pred_motor[1], atol=1e-6)     # teacher-forced row
     assert not torch.allclose(out.pred_motor[0], ref.pred_motor[0], atol=1e-3)

@@ -27,3 +27,17 @@ def write_task_episode(folder: Path, task: str, t: int = 4) -> Path:
     write_episode(episode_path(folder, 0), Episode(left=frames, right=frames, motor=motor, target=motor,
                                                    stages=np.zeros((t, 1), bool), meta=meta))
     return folder
+
+
+def run_script(name: str, *args: str, timeout: float = 120):
+    """scripts/<name>.py run with `args` in a fresh interpreter → its CompletedProcess (text, captured)."""
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"), *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def tk_policy_on(data) -> list[str]:
+    """The arguments that point a diagnostic script at the shipped take_kettle checkpoint and `data`."""
+    return ["--policy", str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(data)]

@@ -1,13 +1,7 @@
 """scripts/motor_history.py: teacher-forced against free-running predictions on demonstrations."""
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-from script_module import load_script, write_task_episode
-
-ROOT = Path(__file__).resolve().parents[2]
+from script_module import load_script, run_script, tk_policy_on, write_task_episode
 
 
 def test_follow_tells_a_prediction_that_follows_from_one_that_ignores_or_over_responds():
@@ -28,18 +22,13 @@ def test_follow_tells_a_prediction_that_follows_from_one_that_ignores_or_over_re
     (["--steps", "twenty"], "comma-separated whole numbers"),
 ])
 def test_bad_arguments_are_one_line_errors(tmp_path, args, message):
-    base = ["--policy", str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)]
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "motor_history.py"), *base, *args],
-                       capture_output=True, text=True, timeout=120)
+    r = run_script("motor_history", *tk_policy_on(tmp_path), *args)
     assert r.returncode != 0 and message in r.stderr and "Traceback" not in r.stderr
 
 
 def test_another_tasks_demonstrations_and_too_short_episodes_are_refused(tmp_path):
     write_task_episode(tmp_path / "pc", "place_coffee")
-    run = lambda data, *extra: subprocess.run(  # noqa: E731
-        [sys.executable, str(ROOT / "scripts" / "motor_history.py"), "--policy",
-         str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(data), *extra],
-        capture_output=True, text=True, timeout=120)
+    run = lambda data, *extra: run_script("motor_history", *tk_policy_on(data), *extra)  # noqa: E731
     r = run(tmp_path / "pc")
     assert r.returncode != 0 and "holds place_coffee demonstrations" in r.stderr
     r = run(tmp_path / "tk-none")

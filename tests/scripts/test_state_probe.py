@@ -1,13 +1,7 @@
 """scripts/state_probe.py: how much of the objects' place in this episode the recurrent state holds."""
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-from script_module import load_script, write_task_episode
-
-ROOT = Path(__file__).resolve().parents[2]
+from script_module import load_script, run_script, tk_policy_on, write_task_episode
 
 
 def test_a_state_that_holds_the_feature_explains_it_and_one_that_does_not_explains_nothing():
@@ -31,9 +25,7 @@ def test_a_state_that_holds_the_feature_explains_it_and_one_that_does_not_explai
     (["--data", "nowhere"], "nowhere"),
 ])
 def test_bad_arguments_are_one_line_errors(tmp_path, args, message):
-    base = ["--policy", str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)]
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "state_probe.py"), *base, *args],
-                       capture_output=True, text=True, timeout=120)
+    r = run_script("state_probe", *tk_policy_on(tmp_path), *args)
     assert r.returncode != 0 and message in r.stderr and "Traceback" not in r.stderr
 
 
@@ -41,9 +33,7 @@ def test_bad_arguments_are_one_line_errors(tmp_path, args, message):
 def test_another_tasks_demonstrations_are_refused(tmp_path, script):
     """Episode names alone would match any collection: the dataset's task must be the checkpoint's."""
     write_task_episode(tmp_path, "place_coffee")
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{script}.py"), "--policy",
-                        str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)],
-                       capture_output=True, text=True, timeout=120)
+    r = run_script(script, *tk_policy_on(tmp_path))
     assert r.returncode != 0 and "holds place_coffee demonstrations" in r.stderr and "take_kettle" in r.stderr
 
 
@@ -51,7 +41,5 @@ def test_another_tasks_demonstrations_are_refused(tmp_path, script):
 def test_a_truncated_episode_is_a_one_line_error(tmp_path, script):
     path = next(write_task_episode(tmp_path, "take_kettle").glob("episode_*.npz"))
     path.write_bytes(path.read_bytes()[:200])
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / f"{script}.py"), "--policy",
-                        str(ROOT / "checkpoints" / "take_kettle" / "msa"), "--data", str(tmp_path)],
-                       capture_output=True, text=True, timeout=120)
+    r = run_script(script, *tk_policy_on(tmp_path))
     assert r.returncode != 0 and "truncated episode file" in r.stderr and "Traceback" not in r.stderr
