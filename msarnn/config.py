@@ -28,6 +28,8 @@ from dataio import typed_toml
 from dataio.atomic import atomic_write_text
 from robot_hal.odometry import BASE_REPRS
 
+MOTOR_TARGETS = ("state", "command")  # [data] target: what the motor output predicts (DataConfig)
+
 VARIANTS = ("msa", "sa", "mono")
 RECIPES = ("paper", "cpu")
 DEVICES = ("cpu", "cuda")
@@ -80,6 +82,10 @@ class DataConfig:
                                    # first step, the default) | world (the twin's world frame; comparison only)
     base_repr: str = "pose"        # base x, y, yaw as a pose | velocity (the per-step displacement in the robot's
                                    # own frame; the base drives until the images say stop: docs/model.md)
+    target: str = "state"          # what the motor output is trained to predict: state (the next observed R_t+1,
+                                   # the paper's) | command (the target the demonstrator sent after observing R_t,
+                                   # as ACT's and LeRobot's actions: where it differs from the state reached — a
+                                   # press, a squeeze — the policy learns to command it; inputs stay the states)
 
 
 @dataclass(frozen=True)
@@ -315,6 +321,9 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(d.base_frame == "world" or m.motor_dim == 13, "[data] base_frame = 'start' needs model.motor_dim = 13")
     need(d.base_repr in BASE_REPRS, f"[data] base_repr {d.base_repr!r} not in {list(BASE_REPRS)}")
     need(d.base_repr == "pose" or m.motor_dim == 13, "[data] base_repr = 'velocity' needs model.motor_dim = 13")
+    need(d.target in MOTOR_TARGETS, f"[data] target {d.target!r} not in {list(MOTOR_TARGETS)}")
+    need(d.target == "state" or d.base_repr == "pose",
+         "[data] target = 'command' needs base_repr = 'pose' (a velocity is the step between observed poses)")
     need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
     need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
     need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")
@@ -344,6 +353,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
          f"[stage2] object_weight must be in [0, 100] (0 = no object probe), got {s2.object_weight}")
     need(0 <= s2.free_run <= 1 and math.isfinite(s2.free_run),
          f"[stage2] free_run must be in [0, 1] (a share of the batch's sequences), got {s2.free_run}")
+    need(s2.free_run == 0 or d.target == "state",
+         "[stage2] free_run > 0 needs [data] target = 'state' (its own prediction stands in for the next state)")
     need(0 <= s2.point_noise <= 0.1 and math.isfinite(s2.point_noise),
          f"[stage2] point_noise must be in [0, 0.1] (a std in image fractions), got {s2.point_noise}")
     need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),
@@ -363,6 +374,8 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
         need(getattr(s3, k) >= 1, f"[stage3] {k} must be ≥ 1, got {getattr(s3, k)}")
     need(s2.approach_copies == 0 or (s2.approach_extend > 0 and m.motor_dim == 13),
          "[stage2] approach_copies > 0 needs approach_extend > 0 and model.motor_dim = 13")
+    need(s2.approach_copies == 0 or d.target == "state",
+         "[stage2] approach_copies > 0 needs [data] target = 'state' (a synthesised approach has no commands)")
     for k in ("checkpoint_every", "val_every"):
         need(getattr(s2, k) >= 1, f"[stage2] {k} must be ≥ 1, got {getattr(s2, k)}")
     _check_sizes(cfg, need)

@@ -160,9 +160,17 @@ class EpisodeData:
     width: int
     keypoints: list[np.ndarray] | None = None
     label_from: list[int] | None = None
+    commands: list[np.ndarray] | None = None  # commands[e]: (T_e, D) the target sent at step t (raw, as recorded)
+    targets: list[np.ndarray] | None = None   # targets[e]: (T_e, D) the loss targets when they are not `motor`
+    # (`use_command_targets`), in the same representation as `motor`; None: the states are the targets
 
     def first_target(self, e: int) -> int:
         return 0 if self.label_from is None else self.label_from[e]
+
+    def target(self, e: int) -> np.ndarray:
+        """(T_e, D) what the model's motor output at step t−1 is trained towards at t: motor[e] (the next
+        state) unless `targets` holds the commands."""
+        return self.motor[e] if self.targets is None else self.targets[e]
 
     def __len__(self) -> int:
         return len(self.motor)
@@ -185,13 +193,14 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
 
         return load_lerobot_episodes(data_dir, height, width, log=log, min_length=min_length)
     files = list_episodes(data_dir)
-    images, motor, names, keypoints, label_from = [], [], [], [], []
+    images, motor, names, keypoints, label_from, commands = [], [], [], [], [], []
     for k, path in enumerate(files):
         ep = load_episode(path)
         if ep.length < min_length:
             raise DatasetError(f"{path}: {ep.length} steps; training needs at least {min_length}")
         images.append(episode_to_tensors(ep.left, ep.right, height, width))
         motor.append(ep.motor.astype(np.float32))
+        commands.append(ep.target.astype(np.float32))
         names.append(path.name)
         keypoints.append(None if ep.keypoints_px is None else ep.keypoints_px.astype(np.float32))
         first = ep.meta.get("label_from", 0)
@@ -206,7 +215,29 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
     if all(have) and len({kp.shape[2] for kp in keypoints}) > 1:
         raise DatasetError(f"{data_dir}: episodes hold different numbers of keypoints {sorted({kp.shape[2] for kp in keypoints})}")
     return EpisodeData(images=images, motor=motor, names=names, height=height, width=width,
-                       keypoints=keypoints if all(have) else None, label_from=label_from)
+                       keypoints=keypoints if all(have) else None, label_from=label_from, commands=commands)
+
+
+def command_targets(motor: np.ndarray, commands: np.ndarray) -> np.ndarray:
+    """(T, D) observed states R_t and (T, D) the commands sent after observing them → (T, D) the loss targets
+    of `[data] target = "command"`: row 0 the first state (never a target), row t the command sent at t − 1,
+    so that the output the model makes at step t − 1 (from R_{t−1} and its images) is trained towards what
+    the demonstrator commanded there, in place of the state R_t the arm then reached."""
+    motor, commands = np.asarray(motor), np.asarray(commands)
+    if motor.shape != commands.shape or motor.ndim != 2 or len(motor) < 1:
+        raise ValueError(f"states {motor.shape} and commands {commands.shape} must both be (T, D), T ≥ 1")
+    return np.concatenate([motor[:1], commands[:-1]]).astype(np.float32)
+
+
+def use_command_targets(data: EpisodeData, base_frame: str, base_repr: str, source: str | Path = "") -> None:
+    """Set `data.targets` to the episodes' commands (`command_targets`) in the representation of `data.motor`
+    (which must still be the recorded world-frame states: call before `model_motors`, whose result the
+    caller stores in data.motor). Raises DatasetError naming `source` when the episodes hold no commands."""
+    if data.commands is None:
+        raise DatasetError(f"{source}: these episodes hold no commanded targets; [data] target = 'command' needs "
+                           f"them (allowed for this data: target = 'state')")
+    targets = [command_targets(m, c) for m, c in zip(data.motor, data.commands)]
+    data.targets = model_motors(targets, base_frame, base_repr)
 
 
 def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -325,6 +356,17 @@ def mask_untaught(batch: Batch, first_targets: Sequence[int]) -> Batch:
     return batch
 
 
+def pad_rows(rows: Sequence, t_max: int) -> torch.Tensor:
+    """B sequences (T_i, D) → (B, t_max, D) float32, each padded by repeating its last row (as `collate` pads)."""
+    out = []
+    for m in rows:
+        m = torch.as_tensor(np.asarray(m), dtype=torch.float32)
+        if m.shape[0] < t_max:
+            m = torch.cat([m, m[-1:].expand(t_max - m.shape[0], m.shape[1])], 0)
+        out.append(m)
+    return torch.stack(out)
+
+
 def collate(items: list[tuple]) -> Batch:
     """items: (frames (T_i, 2, 3, H, W) float, motor (T_i, D) normalized[, keypoints (T_i, 2, K, 2) or None])
     → padded Batch (keypoints padded with NaN; present only when every item has them)."""
@@ -366,6 +408,8 @@ class SequenceSampler:
         self.aug = aug if aug is not None else DataConfig()
         self.seed = seed
         self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
+        self.target = (self.motor if data.targets is None
+                       else {i: normalizer.normalize(data.target(i)) for i in self.indices})
         self._perm_cache: dict[int, np.ndarray] = {}
 
     def _episode(self, k: int) -> int:
@@ -378,10 +422,10 @@ class SequenceSampler:
 
     def batch(self, step: int) -> Batch:
         rng = np.random.default_rng([self.seed, 13, step])
-        items, firsts = [], []
+        items, firsts, inputs = [], [], []
         for i in range(self.batch_size):
             e = self._episode(step * self.batch_size + i)
-            imgs, mot = self.data.images[e], self.motor[e]
+            imgs, mot = self.data.images[e], self.target[e]
             t = imgs.shape[0]
             start, length = 0, t
             if self.window and t > self.window:
@@ -390,14 +434,17 @@ class SequenceSampler:
             kp = None if self.data.keypoints is None else self.data.keypoints[e][start:start + length]
             frames, kp = _augment(frames, rng, self.aug, kp)
             items.append((frames, mot[start:start + length], kp))
+            inputs.append(self.motor[e][start:start + length])
             firsts.append(self.data.first_target(e) - start)
         batch = mask_untaught(collate(items), firsts)
+        if self.data.targets is not None:
+            batch.motor_in = pad_rows(inputs, batch.motor.shape[1])
         if self.aug.motor_noise > 0 or self.aug.motor_offset_noise > 0:
             b, t, d = batch.motor.shape
             noise = rng.standard_normal(size=(b, t, d)) * self.aug.motor_noise
             if self.aug.motor_offset_noise > 0:   # drawn only when used: the rng stream of older runs is kept
                 noise = noise + rng.standard_normal(size=(b, 1, d)) * self.aug.motor_offset_noise
-            batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
+            batch.motor_in = batch.motor_in + torch.from_numpy(noise.astype(np.float32))
         return batch
 
     def epochs(self, steps: int) -> float:
@@ -409,9 +456,12 @@ def full_sequences(data: EpisodeData, indices: Sequence[int], normalizer: MotorN
     """Un-augmented whole episodes in fixed order, for validation (built lazily, batch by batch)."""
     for s in range(0, len(indices), batch_size):
         chunk = indices[s:s + batch_size]
-        yield mask_untaught(collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.motor[e]),
-                                      None if data.keypoints is None else data.keypoints[e]) for e in chunk]),
-                            [data.first_target(e) for e in chunk])
+        batch = mask_untaught(collate([(data.images[e].float().div_(255.0), normalizer.normalize(data.target(e)),
+                                        None if data.keypoints is None else data.keypoints[e]) for e in chunk]),
+                              [data.first_target(e) for e in chunk])
+        if data.targets is not None:
+            batch.motor_in = pad_rows([normalizer.normalize(data.motor[e]) for e in chunk], batch.motor.shape[1])
+        yield batch
 
 
 def dataset_task(data_dir: str | Path) -> str | None:

@@ -21,12 +21,13 @@ from dataio.lerobot_format import read_lerobot
 
 def load_lerobot_episodes(root: str | Path, height: int, width: int, log: Callable[[str], None] | None = None,
                           min_length: int = 3) -> EpisodeData:
-    images, motor, names = [], [], []
+    images, motor, names, commands = [], [], [], []
     for k, (name, ep) in enumerate(read_lerobot(root)):
         if ep.length < min_length:
             raise DatasetError(f"{root}: episode {name}: {ep.length} steps; training needs at least {min_length}")
         images.append(episode_to_tensors(ep.left, ep.right, height, width))
         motor.append(ep.motor.astype(np.float32))
+        commands.append(ep.target.astype(np.float32))  # the dataset's `action`
         names.append(name)
         if log is not None and (k + 1) % 10 == 0:
             log(f"loaded {k + 1} episodes from {root} (LeRobot v3.0; resized to {height}×{width})")
@@ -34,4 +35,4 @@ def load_lerobot_episodes(root: str | Path, height: int, width: int, log: Callab
         raise DatasetError(f"{root}: a LeRobot dataset with no episodes")
     if log is not None:
         log(f"loaded {len(names)} episodes from {root} (LeRobot v3.0; resized to {height}×{width})")
-    return EpisodeData(images=images, motor=motor, names=names, height=height, width=width)
+    return EpisodeData(images=images, motor=motor, names=names, height=height, width=width, commands=commands)

@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from msarnn.config import TrainConfig
-from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, zoom_out
+from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, pad_rows, zoom_out
 from msarnn.hlstm import SequencePredictions
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
@@ -167,7 +167,10 @@ class PointBatch:
 
 
 def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int],
-             objects: list[tuple[np.ndarray, np.ndarray]] | None = None) -> PointBatch:
+             objects: list[tuple[np.ndarray, np.ndarray]] | None = None,
+             inputs: list[np.ndarray] | None = None) -> PointBatch:
+    """motors: the loss targets (normalized); inputs: the motor inputs when they are not the targets
+    ([data] target = "command": the states), padded alike."""
     t_max = max(p.shape[0] for p in points)
     ps, ms, masks = [], [], []
     for p, m in zip(points, motors):
@@ -180,7 +183,7 @@ def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[
         ms.append(m)
         masks.append(torch.arange(t_max) < t)
     motor = torch.stack(ms)
-    batch = PointBatch(torch.stack(ps), motor, motor, torch.stack(masks))
+    batch = PointBatch(torch.stack(ps), motor, motor if inputs is None else pad_rows(inputs, t_max), torch.stack(masks))
     batch = mask_untaught(batch, firsts)
     if objects is not None:
         ys, vs = [], []
@@ -205,6 +208,8 @@ class PointSampler:
             raise ValueError("stage 2 needs at least one training episode")
         self.cache, self.indices, self.data, self.cfg = cache, list(indices), data, cfg
         self.motor = {i: normalizer.normalize(data.motor[i]) for i in self.indices}
+        self.target = (None if data.targets is None
+                       else {i: normalizer.normalize(data.target(i)) for i in self.indices})
         self.normalizer = normalizer
         self._perm: dict[int, np.ndarray] = {}
         self.objects = object_targets(data, self.indices, cfg)
@@ -226,13 +231,15 @@ class PointSampler:
         motors = [self.motor[e] if self.cache.motor(e, k) is None else self.normalizer.normalize(self.cache.motor(e, k))
                   for e, k in zip(eps, ks)]
         objects = None if self.objects is None else [self.objects[1][e] for e in eps]
-        batch = _collate(points, motors, [self.data.first_target(e) for e in eps], objects)
+        targets = motors if self.target is None else [self.target[e] for e in eps]  # no approach copies then
+        batch = _collate(points, targets, [self.data.first_target(e) for e in eps], objects,
+                         inputs=None if self.target is None else motors)
         d = cfg.data
         if d.motor_noise > 0 or d.motor_offset_noise > 0:
             b, t, dim = batch.motor.shape
             noise = rng.standard_normal(size=(b, t, dim)) * d.motor_noise
             noise = noise + rng.standard_normal(size=(b, 1, dim)) * d.motor_offset_noise
-            batch.motor_in = batch.motor + torch.from_numpy(noise.astype(np.float32))
+            batch.motor_in = batch.motor_in + torch.from_numpy(noise.astype(np.float32))
         if cfg.stage2.point_noise > 0:
             noise = rng.standard_normal(size=tuple(batch.points.shape)) * cfg.stage2.point_noise
             batch.points_in = batch.points + torch.from_numpy(noise.astype(np.float32))
@@ -389,8 +396,9 @@ def evaluate_cached(model: MSARNN, cache: PointCache, indices: Sequence[int], no
     bs = cfg.stage2.batch_size
     for s in range(0, len(indices), bs):
         eps = list(indices[s:s + bs])
-        batch = _collate([cache.points[e][0] for e in eps], [normalizer.normalize(data.motor[e]) for e in eps],
-                         [data.first_target(e) for e in eps], None if objects is None else [objects[e] for e in eps])
+        batch = _collate([cache.points[e][0] for e in eps], [normalizer.normalize(data.target(e)) for e in eps],
+                         [data.first_target(e) for e in eps], None if objects is None else [objects[e] for e in eps],
+                         inputs=None if data.targets is None else [normalizer.normalize(data.motor[e]) for e in eps])
         out, h_motor = _forward(model, batch)
         terms = msarnn_loss(out, batch.motor, batch.mask, cfg.stage2.alpha, cfg.optim.smooth_weight,
                             chunk_weight=cfg.optim.chunk_weight)

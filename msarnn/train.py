@@ -46,7 +46,7 @@ from msarnn import checkpoint as ckpt_io
 from msarnn.config import (SECTIONS, ConfigError, TrainConfig, config_to_dict, save_config_toml,
                            train_config_from_dict, validate)
 from msarnn.data import (MotorNormalizer, SequenceSampler, dataset_control_rate, dataset_task, full_sequences,
-                         load_episodes, model_motors, split_indices)
+                         load_episodes, model_motors, split_indices, use_command_targets)
 from msarnn.loss import alpha_at, msarnn_loss
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CSV_FIELDS, LossLog  # noqa: F401  (CSV_FIELDS: re-exported)
@@ -110,7 +110,7 @@ def evaluate(model: MSARNN, batches, alpha: float, smooth_weight: float, device,
     weight = 0.0
     for batch in batches:
         batch = batch.to(device)
-        out, _ = model(batch.left, batch.right, batch.motor)
+        out, _ = model(batch.left, batch.right, batch.motor_in)  # the states (motor unless target = "command")
         terms = msarnn_loss(out, batch.motor, batch.mask, alpha, smooth_weight, batch.keypoints, keypoint_weight,
                             chunk_weight)
         w = float(batch.mask[:, 1:].sum())
@@ -201,6 +201,8 @@ def _load_data(cfg: TrainConfig, data_dir: str | Path, restored, run_dir: Path, 
     data = load_episodes(data_dir, cfg.model.image_height, cfg.model.image_width, log=log)
     train_idx, val_idx = split_indices(len(data), cfg.data.val_fraction, cfg.run.seed)
     # the base as the online policy sees it: odometry from each episode's first step, a pose or a velocity
+    if cfg.data.target == "command":  # the commands, in the representation the states get next
+        use_command_targets(data, cfg.data.base_frame, cfg.data.base_repr, data_dir)
     data.motor = model_motors(data.motor, cfg.data.base_frame, cfg.data.base_repr)
     normalizer = (restored.normalizer if restored is not None
                   else MotorNormalizer.fit([data.motor[i] for i in train_idx], base_frame=cfg.data.base_frame,

@@ -15,8 +15,6 @@ leaves. Run on an expert's folder for the reference (`msarnn eval --policy exper
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -54,21 +52,14 @@ def main() -> None:
 
     from robot_hal.odometry import to_start_frame
     from sim.episode import scenario_world
-    from studies.scenario import ScenarioError, load_scenario
+    from studies.traced_eval import TracedEvalError, traced_episodes
 
-    index = args.run / "episodes.jsonl"
-    if not index.is_file():
-        sys.exit(f"reach_gain: {index}: no such file (an evaluation folder of `msarnn eval --traces`)")
     try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as e:
+        records, scenario = traced_episodes(args.run, args.scenario)
+    except TracedEvalError as e:
         sys.exit(f"reach_gain: {e}")
-    records = [json.loads(line) for line in index.read_text().splitlines() if line.strip()]
-    scenario = dataclasses.replace(scenario, episodes=max([scenario.episodes] + [r["episode"] + 1 for r in records]))
     rows = []
     for r in records:
-        if not r.get("trace"):
-            sys.exit(f"reach_gain: {index}: episode {r['episode']} has no trace (run `msarnn eval` with --traces)")
         z = np.load(r["trace"])
         k = grasp_step(z["target"], args.closed)
         if k is None:

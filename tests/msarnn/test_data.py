@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -327,3 +329,64 @@ def test_backdrop_probability_is_validated():
 
     with pytest.raises(ConfigError, match=r"\[data\] backdrop must be a probability in \[0, 1\], got 1.5"):
         validate(TrainConfig(data=DataConfig(backdrop=1.5)))
+
+
+def _with_commands(folder, offset: float = 0.3, dof: int = 5):
+    """Rewrite every episode of `folder` so that its commands differ from its states by `offset` on `dof`
+    (as a press or a squeeze does: the command goes further than the state it reaches)."""
+    from dataio.dataset import list_episodes, load_episode, write_episode
+
+    for path in list_episodes(folder):
+        ep = load_episode(path)
+        target = ep.motor.copy()
+        target[:, dof] += offset
+        write_episode(path, dataclasses.replace(ep, target=target))
+    return folder
+
+
+def test_command_targets_are_the_commands_sent_one_step_earlier():
+    from msarnn.data import command_targets
+
+    states = np.arange(12, dtype=np.float32).reshape(4, 3)
+    commands = states + 100
+    y = command_targets(states, commands)
+    assert np.array_equal(y[0], states[0]) and np.array_equal(y[1:], commands[:-1])
+    with pytest.raises(ValueError, match="must both be"):
+        command_targets(states, commands[:3])
+
+
+def test_command_mode_trains_towards_the_commands_and_feeds_the_states(tmp_path):
+    """[data] target = "command": the batches' targets are the commands sent a step earlier, the motor inputs
+    stay the observed states (plus the same noise a state-target batch of the same seed and step gets)."""
+    from msarnn.data import command_targets, model_motors, use_command_targets
+
+    folder = _with_commands(write_synthetic_dataset(tmp_path / "d", n=4, T=12))
+    data = load_episodes(folder, 8, 16)
+    states = [m.copy() for m in data.motor]
+    use_command_targets(data, "start", "pose", folder)
+    data.motor = model_motors(data.motor, "start", "pose")
+    for e in range(len(data)):
+        want = model_motors([command_targets(states[e], data.commands[e])], "start", "pose")[0]
+        assert np.allclose(data.target(e), want)
+        assert np.allclose(data.target(e)[1:, 5], states[e][:-1, 5] + 0.3, atol=1e-5)
+    norm = MotorNormalizer.fit(data.motor, base_frame="start")
+    aug = DataConfig(motor_noise=0.1, motor_offset_noise=0.1)
+    batch = SequenceSampler(data, [0, 1, 2, 3], norm, batch_size=2, aug=aug, seed=2).batch(1)
+    plain_data = load_episodes(folder, 8, 16)
+    plain_data.motor = model_motors(plain_data.motor, "start", "pose")
+    plain = SequenceSampler(plain_data, [0, 1, 2, 3], norm, batch_size=2, aug=aug, seed=2).batch(1)
+    assert torch.allclose(batch.motor_in, plain.motor_in)            # inputs: the states, the same noise
+    assert not torch.allclose(batch.motor, plain.motor)
+    lifted = (batch.motor - plain.motor)[:, 1:, 5] * float(norm.std[5])
+    assert torch.allclose(lifted - (plain.motor[:, :-1, 5] - plain.motor[:, 1:, 5]) * float(norm.std[5]),
+                          torch.full_like(lifted, 0.3), atol=1e-4)
+    val = next(full_sequences(data, [0, 1], norm, batch_size=2))
+    assert torch.allclose(val.motor_in, next(full_sequences(plain_data, [0, 1], norm, batch_size=2)).motor)
+
+
+def test_command_mode_needs_episodes_with_commands(data):
+    from msarnn.data import use_command_targets
+
+    data.commands = None
+    with pytest.raises(DatasetError, match=r"somewhere: these episodes hold no commanded targets.*target = 'state'"):
+        use_command_targets(data, "start", "pose", "somewhere")

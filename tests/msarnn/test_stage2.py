@@ -311,3 +311,34 @@ def test_free_running_sequences_read_their_own_previous_prediction(data, tmp_pat
     assert resumed.resumed_from == 7 and all(torch.equal(a[k], b_[k]) for k in a)
     with pytest.raises(ConfigError, match=r"free_run must be in \[0, 1\]"):
         validate(apply_dict(tiny_train_config(), {"stage2": {"free_run": 1.5}}))
+
+
+def test_stage2_with_command_targets_feeds_the_states_and_trains_towards_the_commands(data, tmp_path):
+    """[data] target = "command" in stage 2: the batches' targets are the commands sent a step earlier, the motor
+    inputs the states (the noise of a state-target batch of the same seed added to them); a whole staged run
+    trains and records the setting."""
+    from dataio.dataset import list_episodes, load_episode, write_episode
+    from msarnn.data import MotorNormalizer, load_episodes, use_command_targets
+    from msarnn.stage2 import PointCache, PointSampler
+
+    for path in list_episodes(data):
+        ep = load_episode(path)
+        target = ep.motor.copy()
+        target[:, 4] -= 0.2
+        write_episode(path, replace(ep, target=target))
+    cfg = staged_config()
+    cfg = replace(cfg, data=replace(cfg.data, target="command", motor_noise=0.1))
+    plain = load_episodes(data, cfg.model.image_height, cfg.model.image_width)
+    eps = load_episodes(data, cfg.model.image_height, cfg.model.image_width)
+    use_command_targets(eps, "world", "pose", data)
+    torch.manual_seed(0)
+    cache = PointCache({e: [torch.rand(eps.motor[e].shape[0], 2, 3, 2)] for e in range(len(eps))})
+    norm = MotorNormalizer.fit(plain.motor)
+    idx = list(range(len(eps)))
+    a = PointSampler(cache, idx, norm, eps, cfg).batch(2)
+    b = PointSampler(cache, idx, norm, plain, replace(cfg, data=replace(cfg.data, target="state"))).batch(2)
+    assert torch.allclose(a.motor_in, b.motor_in)
+    shift = ((a.motor - b.motor)[:, 1:, 4] - (b.motor[:, :-1, 4] - b.motor[:, 1:, 4])) * float(norm.std[4])
+    assert torch.allclose(shift[a.mask[:, 1:]], torch.tensor(-0.2), atol=1e-4)
+    result = train(cfg, data, tmp_path / "run", quiet=True, log=lambda m: None)
+    assert ckpt_io.load_checkpoint(result.checkpoint).meta["train_config"]["data"]["target"] == "command"

@@ -123,3 +123,38 @@ def test_bad_data_leaves_no_run_folder_behind(tmp_path):
     with pytest.raises(DatasetError):
         train(tiny_train_config(steps=2), tmp_path / "empty", tmp_path / "run", log=lambda s: None)
     assert not (tmp_path / "run").exists()
+
+
+def test_a_command_target_model_commands_past_the_state_it_reaches(tmp_path):
+    """Demonstrations whose commands on one DoF run 0.3 past the states they reach (a press): trained with
+    [data] target = "command" the model's output there runs ~0.3 past the next state; with "state" it does not."""
+    import numpy as np
+
+    from dataio.dataset import list_episodes, load_episode, write_episode
+    from msarnn.data import full_sequences, load_episodes, model_motors
+
+    folder = write_synthetic_dataset(tmp_path / "d", n=2, T=10)
+    for path in list_episodes(folder):
+        ep = load_episode(path)
+        target = ep.motor.copy()
+        target[:, 5] += 0.3
+        write_episode(path, dataclasses.replace(ep, target=target))
+    gaps = {}
+    for target in ("state", "command"):
+        cfg = tiny_train_config(steps=120, lr=1e-2, warmup_steps=0)
+        cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, val_fraction=0.0, brightness=0.0, contrast=0.0,
+                                                                color=0.0, shift_px=0, target=target),
+                                  run=dataclasses.replace(cfg.run, checkpoint_every=1000, log_every=50))
+        result = train(cfg, folder, tmp_path / target, log=quiet)
+        ck = load_checkpoint(result.checkpoint)
+        assert ck.meta["train_config"]["data"]["target"] == target        # recorded in the checkpoint
+        model = ck.build_model("cpu").eval()
+        data = load_episodes(folder, cfg.model.image_height, cfg.model.image_width)
+        data.motor = model_motors(data.motor, cfg.data.base_frame)
+        batch = next(full_sequences(data, [0, 1], ck.normalizer, batch_size=2))   # the states as input and target
+        with torch.no_grad():
+            out, _ = model(batch.left, batch.right, batch.motor_in)
+        pred = out.pred_motor[:, :-1, 5] * float(ck.normalizer.std[5])
+        reached = batch.motor[:, 1:, 5] * float(ck.normalizer.std[5])
+        gaps[target] = float((pred - reached).mean())
+    assert abs(gaps["state"]) < 0.05 and 0.15 < gaps["command"] < 0.4, gaps

@@ -129,3 +129,31 @@ def test_grip_needs_the_fingers_to_close_on_the_cloth(world):
     _command(world, low, 5)
     assert not task.grip.holding
     assert not task.update()[0]
+
+
+
+def test_the_expert_presses_its_fingertips_on_the_floor_when_it_pinches():
+    """At the pinch the expert's commanded TCP height is well below the height the arm reaches (the
+    fingertips rest on the basket's floor): a command learned from it keeps the fingertips down even when
+    it is a few millimetres off, where a command at the reached height leaves them above the cloth."""
+    from sim.episode import run_task_episode
+    from sim.kinematics import ArmKinematics
+
+    w = World(WorldConfig(task="retrieve_clothing", seed=4, render=False))
+    kin = ArmKinematics()
+    try:
+        rows = []
+
+        def on_step(t, obs, action, res, flags):
+            reached = float(w.robot.link_pose("r_tcp")[0][2])
+            q = np.asarray(action.target, dtype=np.float64)
+            commanded = float(kin.chain_to_world(kin.fk(q[:7]), q)[2, 3])
+            rows.append((bool(flags[0]), reached, commanded))
+
+        ep = run_task_episode(w, w.task.make_expert(), 150, on_step=on_step)
+    finally:
+        w.close()
+    assert ep.success
+    first = [held for held, _, _ in rows].index(True)
+    _, reached, commanded = rows[first]
+    assert commanded < reached - 0.008, (reached, commanded)

@@ -1,0 +1,43 @@
+"""An evaluation folder's traced episodes beside the scenario file they ran, for the diagnostics that rebuild
+each episode's world from it (scripts/reach_gain.py, scripts/pinch_height.py):
+
+    records, scenario = traced_episodes(Path("runs/eval/rc-fr1-validation"), Path("scenarios/retrieve_clothing/validation.toml"))
+    with scenario_world(scenario.episode(records[0]["episode"]), render=False) as world: ...
+
+Every problem is a TracedEvalError whose message names the folder or file and what to run instead.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+
+class TracedEvalError(ValueError):
+    pass
+
+
+def traced_episodes(run: Path, scenario_path: Path, task: str | None = None) -> tuple[list[dict], object]:
+    """(records of `run`/episodes.jsonl, each with a trace; the Scenario of `scenario_path`, extended to cover
+    every recorded episode index). `task`: the task the caller measures, when only one is meaningful."""
+    from studies.scenario import ScenarioError, load_scenario
+
+    index = Path(run) / "episodes.jsonl"
+    if not index.is_file():
+        raise TracedEvalError(f"{index}: no such file (an evaluation folder of `msarnn eval --traces`)")
+    try:
+        scenario = load_scenario(scenario_path)
+    except ScenarioError as e:
+        raise TracedEvalError(str(e)) from None
+    if task is not None and scenario.task != task:
+        raise TracedEvalError(f"{scenario_path}: a {scenario.task} scenario; this measures {task}")
+    records = [json.loads(line) for line in index.read_text().splitlines() if line.strip()]
+    if not records:
+        raise TracedEvalError(f"{index}: no episodes")
+    if any(r.get("task") != scenario.task for r in records):
+        raise TracedEvalError(f"{index}: holds episodes of another task than {scenario_path}'s {scenario.task}")
+    for r in records:
+        if not r.get("trace"):
+            raise TracedEvalError(f"{index}: episode {r['episode']} has no trace (run `msarnn eval` with --traces)")
+    episodes = max([scenario.episodes] + [r["episode"] + 1 for r in records])
+    return records, dataclasses.replace(scenario, episodes=episodes)
