@@ -353,8 +353,6 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
          f"[stage2] object_weight must be in [0, 100] (0 = no object probe), got {s2.object_weight}")
     need(0 <= s2.free_run <= 1 and math.isfinite(s2.free_run),
          f"[stage2] free_run must be in [0, 1] (a share of the batch's sequences), got {s2.free_run}")
-    need(s2.free_run == 0 or d.target == "state",
-         "[stage2] free_run > 0 needs [data] target = 'state' (its own prediction stands in for the next state)")
     need(0 <= s2.point_noise <= 0.1 and math.isfinite(s2.point_noise),
          f"[stage2] point_noise must be in [0, 0.1] (a std in image fractions), got {s2.point_noise}")
     need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),

@@ -159,11 +159,14 @@ class PointBatch:
                                                # (stage2.point_noise added in training); L_p's targets stay `points`
     free: torch.Tensor | None = None           # (B,) bool: sequences whose motor input after step 0 is the model's
                                                # own previous prediction (stage2.free_run), or None
+    states: torch.Tensor | None = None         # (B, T, D) the clean observed states when the targets are commands
+                                               # ([data] target = "command"); None: `motor` is the states
 
     def to(self, device) -> "PointBatch":
         opt = lambda x: None if x is None else x.to(device)  # noqa: E731
         return PointBatch(self.points.to(device), self.motor.to(device), self.motor_in.to(device), self.mask.to(device),
-                          opt(self.object_target), opt(self.object_mask), opt(self.points_in), opt(self.free))
+                          opt(self.object_target), opt(self.object_mask), opt(self.points_in), opt(self.free),
+                          opt(self.states))
 
 
 def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[int],
@@ -183,7 +186,8 @@ def _collate(points: list[torch.Tensor], motors: list[np.ndarray], firsts: list[
         ms.append(m)
         masks.append(torch.arange(t_max) < t)
     motor = torch.stack(ms)
-    batch = PointBatch(torch.stack(ps), motor, motor if inputs is None else pad_rows(inputs, t_max), torch.stack(masks))
+    states = None if inputs is None else pad_rows(inputs, t_max)
+    batch = PointBatch(torch.stack(ps), motor, motor if states is None else states, torch.stack(masks), states=states)
     batch = mask_untaught(batch, firsts)
     if objects is not None:
         ys, vs = [], []
@@ -277,8 +281,8 @@ def _forward(model: MSARNN, batch: PointBatch) -> tuple[SequenceOutput, torch.Te
     p_left, p_right = batch.points[:, :, 0], batch.points[:, :, 1]
     fed = batch.points if batch.points_in is None else batch.points_in
     if batch.free is not None and bool(batch.free.any()):
-        seq = free_running(model.hlstm, fed[:, :, 0], fed[:, :, 1], batch.motor_in, batch.free,
-                           batch.motor_in - batch.motor)
+        clean = batch.motor if batch.states is None else batch.states  # the input noise is what was added to these
+        seq = free_running(model.hlstm, fed[:, :, 0], fed[:, :, 1], batch.motor_in, batch.free, batch.motor_in - clean)
     else:
         seq = model.hlstm.sequence(fed[:, :, 0], fed[:, :, 1], batch.motor_in)
     chunk = None
@@ -297,7 +301,9 @@ def free_running(hlstm, p_left: torch.Tensor, p_right: torch.Tensor, motor_in: t
     recurrent core that reads the demonstration's motor history for where to go (a lateral drive, the
     object's depth) finds none there and must read the points (p_left, p_right (B, T, N, 2)). Other
     sequences are teacher-forced on `motor_in`. A step loop (HierarchicalLSTM.step). Validation,
-    `evaluate_cached`, stays teacher-forced: its losses compare across runs with and without this."""
+    `evaluate_cached`, stays teacher-forced: its losses compare across runs with and without this.
+    With [data] target = "command" the prediction fed back is the command, standing in for the state it
+    leads to, as online, where the robot's next state is where that command took it."""
     b, t = motor_in.shape[:2]
     state = hlstm.initial_state(b, motor_in.device)
     free = free.to(motor_in.device)[:, None]

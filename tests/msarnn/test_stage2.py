@@ -340,5 +340,8 @@ def test_stage2_with_command_targets_feeds_the_states_and_trains_towards_the_com
     assert torch.allclose(a.motor_in, b.motor_in)
     shift = ((a.motor - b.motor)[:, 1:, 4] - (b.motor[:, :-1, 4] - b.motor[:, 1:, 4])) * float(norm.std[4])
     assert torch.allclose(shift[a.mask[:, 1:]], torch.tensor(-0.2), atol=1e-4)
+    assert torch.allclose(a.motor_in - a.states, b.motor_in - b.motor)   # free running adds the same noise
     result = train(cfg, data, tmp_path / "run", quiet=True, log=lambda m: None)
     assert ckpt_io.load_checkpoint(result.checkpoint).meta["train_config"]["data"]["target"] == "command"
+    free = replace(cfg, stage2=replace(cfg.stage2, free_run=1.0))                 # its command fed back
+    assert train(free, data, tmp_path / "free", quiet=True, log=lambda m: None).steps == result.steps
