@@ -233,7 +233,7 @@ def main() -> None:
 - **Data**: {n_eps} scripted-expert demonstrations of `{task}` (`{collect_command(task, n_eps, data.get('dir', ''))}`),
   nominal condition, {layout}; 10% of episodes held out for validation.
 - **Base frame**: `{aug.get('base_frame', 'world')}` ({'odometry: the base pose relative to the episode start' if aug.get('base_frame') == 'start' else 'the twin world frame'}); base as a `{aug.get('base_repr', 'pose')}`{' (the per-step displacement in the robot frame, docs/model.md)' if aug.get('base_repr') == 'velocity' else ''}.
-- **Motor target**: `{aug.get('target', 'state')}` ({'the command the demonstrator sent at each step (docs/model.md, "Commands as targets")' if aug.get('target') == 'command' else 'the next observed state, as the paper'}).
+- **Motor target**: `{aug.get('target', 'state')}` ({'trained towards the commands the demonstrator sent, not the states reached: docs/model.md §4, "Motor targets"' if aug.get('target') == 'command' else 'the next observed state, as the paper'}).
 {kp_line}
 - **Training**: {len(train) and train[-1]['step']} steps, {wall / 60:.1f} min wall time on the 2-core development CPU
   (shared with other jobs), seed {meta.get('train_config', {}).get('run', {}).get('seed', 'see config')}.
