@@ -47,6 +47,9 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
     p.add_argument("--base-repr", choices=["pose", "velocity"],
                    help="the base x, y, yaw as a pose or a per-step velocity (data.base_repr; docs/model.md)")
+    p.add_argument("--target", choices=["state", "command"],
+                   help="what the motor output is trained towards: the next observed state or the command sent "
+                        "(data.target; docs/model.md §4)")
     p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
     p.add_argument("--stage3-steps", type=int, metavar="N",
                    help="updates of stage 3, the whole model fine-tuned after stage 2 (0: none, the default; "
@@ -66,7 +69,8 @@ def config_from_args(args) -> TrainConfig:
     overrides = {"model.variant": args.variant, "run.device": args.device, "optim.steps": args.steps,
                  "run.seed": args.seed, "data.val_fraction": args.val_fraction, "run.threads": args.threads,
                  "stage2.steps": getattr(args, "stage2_steps", None),
-                 "stage3.steps": getattr(args, "stage3_steps", None), "data.base_repr": getattr(args, "base_repr", None)}
+                 "stage3.steps": getattr(args, "stage3_steps", None), "data.base_repr": getattr(args, "base_repr", None),
+                 "data.target": getattr(args, "target", None)}
     existing = ckpt_io.step_checkpoints(args.out)
     if existing and args.config is None and args.recipe is None:
         # Resuming without a config: continue the saved one, applying only what was given explicitly.

@@ -98,6 +98,12 @@ def test_cli_registers_train_with_an_example_epilog():
     assert "msarnn train --data" in p.epilog
     args = parser.parse_args(["train", "--data", "D", "--out", "R", "--variant", "mono", "--steps", "3"])
     assert args.func.__name__ == "cli_main" and args.variant == "mono" and args.steps == 3
+    from msarnn.train_cli import config_from_args
+
+    args = parser.parse_args(["train", "--data", "D", "--out", "R-none", "--target", "command"])
+    assert config_from_args(args).data.target == "command"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["train", "--data", "D", "--out", "R", "--target", "action"])
 
 
 def test_cli_trains_end_to_end_in_a_subprocess(dataset_dir, tmp_path):
