@@ -40,7 +40,24 @@ def executor(backend: str = "pool", workers: int | None = None, address: str | N
         ray_pool = RayExecutor(address=address, num_cpus=workers)
         return ray_pool, workers or ray_pool.workers
     workers = workers or os.cpu_count() or 1
-    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")), workers
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=exit_with_parent, initargs=(os.getpid(),)), workers
+
+
+def exit_with_parent(parent_pid: int, period_s: float = 1.0) -> None:
+    """A pool worker's initializer: a daemon thread ends this process within `period_s` of its parent's
+    death. Without it a `kill` (or kill -9) of `msarnn collect` / `sweep` left its workers running on,
+    using the cores and writing episodes into the output folder after the run was stopped."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(period_s)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def run_jobs(pool: Executor, next_job: NextJob, on_done: Callable[[Any, Any], None], in_flight: int) -> None:

@@ -315,11 +315,12 @@ class RetrieveClothing(Task):
 WORK_OFFSET = (0.58, -0.12)  # m, the grasp point's (x, y) in the base frame at the working pose
 PICK_RADIUS = 0.06  # m, the expert pinches the highest node within this (x, y) distance of the centroid
 PREGRASP_HEIGHT = 0.12  # m above the grasp point
-FINGERTIP_CLEARANCE = 0.010  # m, lowest TCP target above the basket's floor (fingertips 24 mm below the TCP): the
-# fingertips are commanded 14 mm into the floor, so they press on it, as a teleoperator pinching a flat cloth
+FINGERTIP_CLEARANCE = 0.014  # m, lowest TCP target above the basket's floor (fingertips 24 mm below the TCP): the
+# fingertips are commanded 10 mm into the floor, so they press on it, as a teleoperator pinching a flat cloth
 # would. The pinch tolerates ~6 mm between the fingertips and the cloth; with the former 0.026 (fingertips 2 mm
 # above the floor) a policy that copies the reached height 3-5 mm too high misses (docs/model.md, tenth session).
-# The reached height is the contact's either way; the command is what differs.
+# The reached height is the contact's either way; the command is what differs. Pressed 14 mm (0.010) the
+# fingers can jam on the floor and not close (random_start episode 14: 19/20).
 LIFT_HEIGHT = 0.30  # m, TCP height above the rim while carrying (the hanging cloth clears the rim)
 CARRY_OFFSET = (-0.03, -0.36)  # m, carry displacement (world x, y; the expert keeps yaw 0): to the robot's right
 
