@@ -66,7 +66,8 @@ def test_shipped_config_files_resolve():
 def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     """configs/train_cpu_look.toml is what every shipped MSARNN checkpoint was trained
     with (the ablations with their --variant), or its float32 twin configs/study/look_fp32.toml (the
-    take_kettle ablations of 2026-12-22, on an AVX2-only CPU); it must stay equal to what their
+    take_kettle ablations of 2026-12-22, on an AVX2-only CPU), or that twin trained towards the commands
+    (configs/study/command_fp32.toml, retrieve_clothing's msa since 2026-12-24); it must stay equal to what their
     checkpoint.json recorded. The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
     import json
     from pathlib import Path
@@ -81,7 +82,7 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
         recorded = config_to_dict(train_config_from_dict(meta["train_config"], str(path)))
         from msarnn.train import RESUMABLE_CHANGES
         candidates = []
-        for recipe in ("train_cpu_look.toml", "study/look_fp32.toml"):
+        for recipe in ("train_cpu_look.toml", "study/look_fp32.toml", "study/command_fp32.toml"):
             resolved = config_to_dict(resolve_config("cpu", root / "configs" / recipe,
                                                      {"model.variant": recorded["model"]["variant"]}))
             if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
