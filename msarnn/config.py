@@ -72,10 +72,10 @@ class DataConfig:
     color: float = 0.0             # per-sequence, per-RGB-channel gain drawn from [1-g, 1+g]
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     zoom_out: float = 0.0          # per-sequence zoom-out by a scale drawn from [1-z, 1] (the scene as from further
-                                   # away: msarnn.data.zoom_out); stage 2's cached copies never zoom
+                                   # away: msarnn.augment.zoom_out); stage 2's cached copies never zoom
     backdrop: float = 0.0          # probability per sequence of one static rectangle of a random colour (20-60 % of
                                    # each side, the same in both eyes) that covers none of the task keypoints: a
-                                   # backdrop or board the encoder must look past (msarnn.data.paint_backdrop)
+                                   # backdrop or board the encoder must look past (msarnn.augment.paint_backdrop)
     motor_noise: float = 0.0       # std of Gaussian noise added to the motor *inputs* R_t (normalized units)
     motor_offset_noise: float = 0.0  # std of a per-sequence constant offset added to those inputs (normalized)
     base_frame: str = "start"      # base pose as the model sees it: start (odometry: relative to the episode's

@@ -32,7 +32,7 @@ permutation every epoch, windows and augmentation draws come from
 np.random.default_rng((seed, step)). A resumed run therefore sees exactly the batches an
 uninterrupted one would.
 
-Augmentation (training only), drawn once per sequence and applied identically to every time step
+Augmentation (training only; msarnn.augment), drawn once per sequence and applied identically to every time step
 and to both eyes: brightness, contrast, per-channel colour gain, an integer image shift with
 edge replication, a zoom-out and a backdrop rectangle of a random colour that covers no task keypoint. Identical over time because L_p compares P̂_{t+1} (predicted from the images at
 t) with the points extracted at t+1: a change of photometry or shift between t and t+1 would be
@@ -47,8 +47,8 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
+from msarnn.augment import augment
 from msarnn.config import DataConfig
 from msarnn.preprocess import resize_images  # noqa: F401  (torch-free home; re-exported)
 from dataio.dataset import DatasetError, list_episodes, load_episode
@@ -270,84 +270,6 @@ class Batch:
                      self.motor_in.to(device), kp)
 
 
-def _augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
-             keypoints: np.ndarray | None = None) -> tuple[torch.Tensor, np.ndarray | None]:
-    """frames (T, 2, 3, H, W) float [0, 1]; one draw for the whole sequence, both eyes. Keypoints
-    (T, 2, K, 2) (row, col) in [0, 1] move with the image shift and the zoom."""
-    t, e, c, h, w = frames.shape
-    if aug.shift_px > 0:
-        s = aug.shift_px
-        dy, dx = (int(v) for v in rng.integers(-s, s + 1, size=2))
-        padded = F.pad(frames.reshape(t * e, c, h, w), (s, s, s, s), mode="replicate")
-        frames = padded[:, :, s - dy: s - dy + h, s - dx: s - dx + w].reshape(t, e, c, h, w)
-        if keypoints is not None:
-            keypoints = keypoints + np.array([dy / max(h - 1, 1), dx / max(w - 1, 1)], dtype=np.float32)
-    if aug.brightness > 0 or aug.contrast > 0 or aug.color > 0:
-        b = rng.uniform(1 - aug.brightness, 1 + aug.brightness)
-        k = rng.uniform(1 - aug.contrast, 1 + aug.contrast)
-        g = rng.uniform(1 - aug.color, 1 + aug.color, size=3)
-        gain = torch.as_tensor(b * g, dtype=frames.dtype).reshape(1, 1, 3, 1, 1)
-        frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
-    if aug.zoom_out > 0:  # drawn last: the draws above are those of configs without it
-        scale = float(rng.uniform(1.0 - aug.zoom_out, 1.0))
-        frames, keypoints = zoom_out(frames, scale, keypoints)
-    if aug.backdrop > 0 and rng.uniform() < aug.backdrop:  # drawn after the zoom, for the same reason
-        frames = paint_backdrop(frames, rng, keypoints)
-    return frames, keypoints
-
-
-BACKDROP_SIDES = (0.2, 0.6)  # the rectangle's sides as fractions of the image's
-BACKDROP_MARGIN = 0.06       # and its distance from every task keypoint (fraction of the image side)
-BACKDROP_TRIES = 20
-
-
-def paint_backdrop(frames: torch.Tensor, rng: np.random.Generator, keypoints: np.ndarray | None = None) -> torch.Tensor:
-    """frames (T, 2, 3, H, W) float [0, 1] with one rectangle of a uniform random colour painted at the same
-    image place in every frame and both eyes (a far board has almost no disparity), its sides drawn in
-    BACKDROP_SIDES of the image's. With keypoints (T, 2, K, 2) (row, col) in [0, 1] it is placed where it
-    covers none of them (± BACKDROP_MARGIN) in any frame; when no such place is found in BACKDROP_TRIES
-    draws the frames are returned unchanged. A sequence-constant patch because L_p predicts the next
-    frame's points: a patch that jumped between steps would be an unpredictable change of the target."""
-    t, e, c, h, w = frames.shape
-    kp = None
-    if keypoints is not None:
-        kp = keypoints.reshape(-1, 2)
-        kp = kp[np.isfinite(kp).all(axis=1)]
-    for _ in range(BACKDROP_TRIES):
-        fh, fw = rng.uniform(*BACKDROP_SIDES, size=2)
-        top, left = rng.uniform(0.0, 1.0 - fh), rng.uniform(0.0, 1.0 - fw)
-        colour = rng.uniform(0.0, 1.0, size=3)
-        m = BACKDROP_MARGIN
-        if kp is not None and len(kp) and np.any((kp[:, 0] > top - m) & (kp[:, 0] < top + fh + m)
-                                                  & (kp[:, 1] > left - m) & (kp[:, 1] < left + fw + m)):
-            continue
-        r0, r1 = int(round(top * h)), max(int(round(top * h)) + 1, int(round((top + fh) * h)))
-        c0, c1 = int(round(left * w)), max(int(round(left * w)) + 1, int(round((left + fw) * w)))
-        out = frames.clone()
-        out[..., r0:r1, c0:c1] = torch.as_tensor(colour, dtype=frames.dtype).reshape(3, 1, 1)
-        return out
-    return frames
-
-
-def zoom_out(frames: torch.Tensor, scale: float, keypoints: np.ndarray | None = None
-             ) -> tuple[torch.Tensor, np.ndarray | None]:
-    """frames (T, 2, 3, H, W) shrunk by `scale` ≤ 1 about the image centre (area filter), the border
-    filled by edge replication: the scene as from further away (a pinhole camera backing off along its
-    axis shrinks a scene at one depth about the principal point). Keypoints (T, 2, K, 2) follow."""
-    t, e, c, h, w = frames.shape
-    nh, nw = max(2, round(h * scale)), max(2, round(w * scale))
-    if (nh, nw) == (h, w):
-        return frames, keypoints
-    small = F.interpolate(frames.reshape(t * e, c, h, w), size=(nh, nw), mode="area")
-    top, left = (h - nh) // 2, (w - nw) // 2
-    out = F.pad(small, (left, w - nw - left, top, h - nh - top), mode="replicate").reshape(t, e, c, h, w)
-    if keypoints is not None:
-        rows = (top + keypoints[..., 0] * (nh - 1)) / max(h - 1, 1)
-        cols = (left + keypoints[..., 1] * (nw - 1)) / max(w - 1, 1)
-        keypoints = np.stack([rows, cols], axis=-1).astype(np.float32)
-    return out, keypoints
-
-
 def mask_untaught(batch: Batch, first_targets: Sequence[int]) -> Batch:
     """Steps t < first_targets[b] of sequence b are inputs only (mask False: no target, no loss term)."""
     for b, first in enumerate(first_targets):
@@ -432,7 +354,7 @@ class SequenceSampler:
                 start, length = int(rng.integers(0, t - self.window + 1)), self.window
             frames = imgs[start:start + length].float().div_(255.0)
             kp = None if self.data.keypoints is None else self.data.keypoints[e][start:start + length]
-            frames, kp = _augment(frames, rng, self.aug, kp)
+            frames, kp = augment(frames, rng, self.aug, kp)
             items.append((frames, mot[start:start + length], kp))
             inputs.append(self.motor[e][start:start + length])
             firsts.append(self.data.first_target(e) - start)

@@ -42,7 +42,8 @@ import numpy as np
 import torch
 
 from msarnn.config import TrainConfig
-from msarnn.data import EpisodeData, MotorNormalizer, _augment, mask_untaught, pad_rows, zoom_out
+from msarnn.augment import augment, zoom_out
+from msarnn.data import EpisodeData, MotorNormalizer, mask_untaught, pad_rows
 from msarnn.hlstm import SequencePredictions
 from msarnn.loss import msarnn_loss
 from msarnn.model import MSARNN, SequenceOutput
@@ -123,7 +124,7 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
             f = frames.float().div_(255.0)
             if k > 0:
                 kp = None if data.keypoints is None else data.keypoints[e]  # a backdrop covers none of them
-                f, _ = _augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), no_zoom, kp)
+                f, _ = augment(f, np.random.default_rng([cfg.run.seed, 17, e, k]), no_zoom, kp)
             pts = []
             for s in range(0, f.shape[0], chunk):
                 part = f[s:s + chunk].to(device)

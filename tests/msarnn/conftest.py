@@ -43,6 +43,21 @@ def write_synthetic_dataset(folder, n: int = 4, T: int = 12, H: int = 16, W: int
     return folder
 
 
+def offset_commands(folder, offset: float, dof: int):
+    """Rewrite every episode of `folder` so that its commands differ from its states by `offset` on `dof`
+    (as a press or a squeeze does: the command goes further than the state it reaches). Returns folder."""
+    import dataclasses
+
+    from dataio.dataset import list_episodes, load_episode, write_episode
+
+    for path in list_episodes(folder):
+        ep = load_episode(path)
+        target = ep.motor.copy()
+        target[:, dof] += offset
+        write_episode(path, dataclasses.replace(ep, target=target))
+    return folder
+
+
 def tiny_model_config(variant: str = "msa", H: int = 16, W: int = 32) -> ModelConfig:
     return ModelConfig(variant=variant, image_height=H, image_width=W, num_points=3, channels=(4, 8, 8),
                        point_hidden=12, motor_hidden=16)

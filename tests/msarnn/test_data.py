@@ -1,9 +1,7 @@
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
-from conftest import write_synthetic_dataset
+from conftest import offset_commands, write_synthetic_dataset
 
 from msarnn.config import DataConfig
 from msarnn.data import (MotorNormalizer, SequenceSampler, full_sequences, load_episodes, resize_images,
@@ -271,7 +269,7 @@ def test_the_base_representation_travels_with_the_normalizer_and_model_motors_is
 
 
 def test_zoom_out_shrinks_the_scene_about_the_centre_and_the_keypoints_follow():
-    from msarnn.data import _augment, zoom_out
+    from msarnn.augment import augment as _augment, zoom_out
     from msarnn.config import DataConfig
 
     f = torch.zeros(3, 2, 3, 32, 64)
@@ -296,7 +294,7 @@ def test_backdrop_paints_one_static_rectangle_that_covers_no_keypoint():
     """[data] backdrop: one random-colour rectangle, the same in every frame and both eyes, never over a
     task keypoint in any frame; seeded; a config without it draws exactly as before."""
     from msarnn.config import DataConfig
-    from msarnn.data import _augment, paint_backdrop
+    from msarnn.augment import augment as _augment, paint_backdrop
 
     f = torch.full((4, 2, 3, 32, 64), 0.5)
     kp = np.zeros((4, 2, 2, 2), np.float32)
@@ -331,19 +329,6 @@ def test_backdrop_probability_is_validated():
         validate(TrainConfig(data=DataConfig(backdrop=1.5)))
 
 
-def _with_commands(folder, offset: float = 0.3, dof: int = 5):
-    """Rewrite every episode of `folder` so that its commands differ from its states by `offset` on `dof`
-    (as a press or a squeeze does: the command goes further than the state it reaches)."""
-    from dataio.dataset import list_episodes, load_episode, write_episode
-
-    for path in list_episodes(folder):
-        ep = load_episode(path)
-        target = ep.motor.copy()
-        target[:, dof] += offset
-        write_episode(path, dataclasses.replace(ep, target=target))
-    return folder
-
-
 def test_command_targets_are_the_commands_sent_one_step_earlier():
     from msarnn.data import command_targets
 
@@ -360,7 +345,7 @@ def test_command_mode_trains_towards_the_commands_and_feeds_the_states(tmp_path)
     stay the observed states (plus the same noise a state-target batch of the same seed and step gets)."""
     from msarnn.data import command_targets, model_motors, use_command_targets
 
-    folder = _with_commands(write_synthetic_dataset(tmp_path / "d", n=4, T=12))
+    folder = offset_commands(write_synthetic_dataset(tmp_path / "d", n=4, T=12), 0.3, 5)
     data = load_episodes(folder, 8, 16)
     states = [m.copy() for m in data.motor]
     use_command_targets(data, "start", "pose", folder)

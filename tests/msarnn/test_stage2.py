@@ -14,7 +14,7 @@ from msarnn.hlstm import HierarchicalLSTM
 from msarnn.staged_run import seed_config_from_stage1
 from msarnn.train import train
 
-from conftest import tiny_train_config, write_synthetic_dataset
+from conftest import offset_commands, tiny_train_config, write_synthetic_dataset
 
 
 @pytest.mark.parametrize("point_hidden,motor_hidden", [(16, 16), (12, 20)])
@@ -317,15 +317,10 @@ def test_stage2_with_command_targets_feeds_the_states_and_trains_towards_the_com
     """[data] target = "command" in stage 2: the batches' targets are the commands sent a step earlier, the motor
     inputs the states (the noise of a state-target batch of the same seed added to them); a whole staged run
     trains and records the setting."""
-    from dataio.dataset import list_episodes, load_episode, write_episode
     from msarnn.data import MotorNormalizer, load_episodes, use_command_targets
     from msarnn.stage2 import PointCache, PointSampler
 
-    for path in list_episodes(data):
-        ep = load_episode(path)
-        target = ep.motor.copy()
-        target[:, 4] -= 0.2
-        write_episode(path, replace(ep, target=target))
+    offset_commands(data, -0.2, 4)
     cfg = staged_config()
     cfg = replace(cfg, data=replace(cfg.data, target="command", motor_noise=0.1))
     plain = load_episodes(data, cfg.model.image_height, cfg.model.image_width)

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 import torch
-from conftest import tiny_train_config, write_synthetic_dataset
+from conftest import offset_commands, tiny_train_config, write_synthetic_dataset
 
 from msarnn.checkpoint import CheckpointError, load_checkpoint, step_checkpoints
 from msarnn.config import ConfigError, load_toml
@@ -136,15 +136,9 @@ def test_a_command_target_model_commands_past_the_state_it_reaches(tmp_path):
     [data] target = "command" the model's output there runs ~0.3 past the next state; with "state" it does not."""
     import numpy as np
 
-    from dataio.dataset import list_episodes, load_episode, write_episode
     from msarnn.data import full_sequences, load_episodes, model_motors
 
-    folder = write_synthetic_dataset(tmp_path / "d", n=2, T=10)
-    for path in list_episodes(folder):
-        ep = load_episode(path)
-        target = ep.motor.copy()
-        target[:, 5] += 0.3
-        write_episode(path, dataclasses.replace(ep, target=target))
+    folder = offset_commands(write_synthetic_dataset(tmp_path / "d", n=2, T=10), 0.3, 5)
     gaps = {}
     for target in ("state", "command"):
         cfg = tiny_train_config(steps=120, lr=1e-2, warmup_steps=0)
