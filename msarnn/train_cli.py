@@ -9,7 +9,8 @@ from dataclasses import replace
 import torch
 
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import RECIPES, ConfigError, TrainConfig, apply_overrides, resolve_config, train_config_from_dict, validate
+from msarnn.config import (MOTOR_TARGETS, RECIPES, ConfigError, TrainConfig, apply_overrides, resolve_config,
+                           train_config_from_dict, validate)
 from msarnn.staged_run import seed_config_from_stage1
 from msarnn.train import train
 
@@ -47,7 +48,7 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="torch CPU threads (0: torch default)")
     p.add_argument("--base-repr", choices=["pose", "velocity"],
                    help="the base x, y, yaw as a pose or a per-step velocity (data.base_repr; docs/model.md)")
-    p.add_argument("--target", choices=["state", "command"],
+    p.add_argument("--target", choices=list(MOTOR_TARGETS),
                    help="what the motor output is trained towards: the next observed state or the command sent "
                         "(data.target; docs/model.md §4)")
     p.add_argument("--stage2-steps", type=int, metavar="N", help="updates of stage 2 (0: none; msarnn.stage2)")
