@@ -64,8 +64,9 @@ class TaskSteps:
         return self.world.task.start_pose()
 
     def after_command(self) -> np.ndarray:
-        """(K,) bool stage flags after this control step (an owned copy)."""
-        return self.world.task.update().copy()
+        """(K,) bool stages reached after this control step (an owned copy; nested, `Task.stages_reached`)."""
+        self.world.task.update()
+        return self.world.task.stages_reached()
 
     def reset(self) -> Observation:
         return self.world.robot.reset(self.home())

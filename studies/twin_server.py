@@ -101,7 +101,7 @@ class TwinEpisodes(RobotInterface):
             self._episode_fp = (self.episode_spec, episode_fingerprint(self.episode_spec))
         return {"twin_only": True, "episode": self.episode_spec.episode, "scenario": self.episode_spec.scenario,
                 "episode_fingerprint": self._episode_fp[1],
-                "stages": {n: bool(f) for n, f in zip(task.stage_names, task.flags)},
+                "stages": {n: bool(f) for n, f in zip(task.stage_names, task.stages_reached())},
                 "tcp_distance_m": self._tcp_path, "steps": self._steps}
 
     def privileged_target(self) -> np.ndarray:

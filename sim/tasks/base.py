@@ -18,7 +18,10 @@ starts `config.start_distance` behind the working pose (x = -start_distance) at 
 Stage flags are the paper's two-stage success criteria (e.g. place_coffee: coarse, precise).
 `update()` is called once per control step (10 Hz) after the robot moved; a task may latch a
 stage that is an event (e.g. "insert" happened) and evaluate a state stage on the current state
-(e.g. "pull": the door is open now). The episode's result is the flags after its last step.
+(e.g. "pull": the door is open now). The stages are nested, as in the paper's Table II (coarse ≥ precise,
+insert ≥ pull, grasp ≥ lift / take): `stages_reached()` counts a stage only when every stage before it counts
+too, so a cloth knocked out of its basket without a grasp, or a door swung open without the handle having been
+engaged, is no success. The episode's result is `stages_reached()` after its last step.
 """
 from __future__ import annotations
 
@@ -105,6 +108,11 @@ class Task(abc.ABC):
     @abc.abstractmethod
     def update(self) -> np.ndarray:
         """Evaluate the stage checks after a control step; store and return `self.flags` (K,) bool."""
+
+    def stages_reached(self) -> np.ndarray:
+        """(K,) bool, an owned copy: the flags of the last `update()` nested — stage k counts only when stages
+        0..k-1 count too (the paper's staged criteria; see the module docstring)."""
+        return np.logical_and.accumulate(self.flags)
 
     @abc.abstractmethod
     def make_expert(self) -> "Policy":

@@ -59,3 +59,37 @@ def test_the_expert_succeeds_deterministically_and_latched_stages_stay(name):
         if stage in TASK_REGISTRY[name].latched_stages:
             first = int(np.argmax(f0[:, k]))
             assert f0[first:, k].all(), f"latched stage {stage!r} dropped after step {first}"
+
+
+@pytest.mark.parametrize("name", sorted(TASK_REGISTRY))
+def test_a_later_stage_counts_only_after_the_earlier_ones(name, monkeypatch):
+    """The paper's staged criteria (Table II: coarse ≥ precise, insert ≥ pull, grasp ≥ lift / take): a
+    final stage reached without the first — a cloth knocked out of the basket by a flailing arm, a door
+    swung open without the handle engaged — is no success, in the per-step flags and the episode's result."""
+    from robot_hal.loop import PolicyAction
+    from sim.episode import TaskSteps
+
+    class Still:
+        def reset(self):
+            pass
+
+        def step(self, obs):
+            return PolicyAction(None)
+
+    with World(WorldConfig(task=name, seed=0, render=False)) as w:
+        steps = TaskSteps(w)
+        steps.reset()
+
+        def only_the_last():
+            w.task.flags[:] = [False, True]
+            return w.task.flags
+        monkeypatch.setattr(w.task, "update", only_the_last)
+        np.testing.assert_array_equal(steps.after_command(), [False, False])
+        ep = run_task_episode(w, Still(), 2)
+        assert not ep.success and not ep.flags.any() and not any(ep.stages().values())
+
+        def both():
+            w.task.flags[:] = [True, True]
+            return w.task.flags
+        monkeypatch.setattr(w.task, "update", both)
+        assert run_task_episode(w, Still(), 2).success
