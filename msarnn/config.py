@@ -322,8 +322,6 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
     need(d.base_repr in BASE_REPRS, f"[data] base_repr {d.base_repr!r} not in {list(BASE_REPRS)}")
     need(d.base_repr == "pose" or m.motor_dim == 13, "[data] base_repr = 'velocity' needs model.motor_dim = 13")
     need(d.target in MOTOR_TARGETS, f"[data] target {d.target!r} not in {list(MOTOR_TARGETS)}")
-    need(d.target == "state" or d.base_repr == "pose",
-         "[data] target = 'command' needs base_repr = 'pose' (a velocity is the step between observed poses)")
     need(o.lr > 0 and o.weight_decay >= 0, "[optim] lr must be > 0 and weight_decay ≥ 0")
     need(o.batch_size >= 1 and o.steps >= 1, "[optim] batch_size and steps must be ≥ 1")
     need(o.lr_schedule in LR_SCHEDULES, f"[optim] lr_schedule {o.lr_schedule!r} not in {list(LR_SCHEDULES)}")
@@ -353,6 +351,9 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
          f"[stage2] object_weight must be in [0, 100] (0 = no object probe), got {s2.object_weight}")
     need(0 <= s2.free_run <= 1 and math.isfinite(s2.free_run),
          f"[stage2] free_run must be in [0, 1] (a share of the batch's sequences), got {s2.free_run}")
+    need(s2.free_run == 0 or d.target == "state" or d.base_repr == "pose",
+         "[stage2] free_run > 0 with [data] target = 'command' needs base_repr = 'pose' (a commanded base "
+         "displacement is not the observed one the input carries)")
     need(0 <= s2.point_noise <= 0.1 and math.isfinite(s2.point_noise),
          f"[stage2] point_noise must be in [0, 0.1] (a std in image fractions), got {s2.point_noise}")
     need(0 < s2.point_input_lr <= 100 and math.isfinite(s2.point_input_lr),

@@ -230,14 +230,17 @@ def command_targets(motor: np.ndarray, commands: np.ndarray) -> np.ndarray:
 
 
 def use_command_targets(data: EpisodeData, base_frame: str, base_repr: str, source: str | Path = "") -> None:
-    """Set `data.targets` to the episodes' commands (`command_targets`) in the representation of `data.motor`
-    (which must still be the recorded world-frame states: call before `model_motors`, whose result the
-    caller stores in data.motor). Raises DatasetError naming `source` when the episodes hold no commands."""
+    """Set `data.targets` to the episodes' commands (`command_targets`) in the representation the model
+    predicts (`BaseCodec.encode_targets`: as a velocity, the displacement from the state observed a step
+    earlier to the commanded pose). `data.motor` must still be the recorded world-frame states: call before
+    `model_motors`, whose result the caller stores in data.motor. Raises DatasetError naming `source` when the episodes hold no commands."""
     if data.commands is None:
         raise DatasetError(f"{source}: these episodes hold no commanded targets; [data] target = 'command' needs "
                            f"them (allowed for this data: target = 'state')")
+    codec = BaseCodec(base_frame, base_repr)
     targets = [command_targets(m, c) for m, c in zip(data.motor, data.commands)]
-    data.targets = model_motors(targets, base_frame, base_repr)
+    data.targets = [np.asarray(t, np.float32) if codec.identity else codec.encode_targets(m, t).astype(np.float32)
+                    for m, t in zip(data.motor, targets)]
 
 
 def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:

@@ -135,6 +135,26 @@ class BaseCodec:
         self.reset()
         return out
 
+    def encode_targets(self, motors: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """(T, 13) a recorded episode's observed states R_t and (T, 13) world-frame targets, row t the one
+        the output made at step t − 1 is trained towards (row 0 is never a target) → (T, 13) those targets
+        as the model must predict them: the values `decode`, right after `encode(R_{t−1})`, turns back into
+        row t exactly. As a pose: the target in `frame`. As a velocity: the displacement from the pose
+        observed at t − 1 to the target's pose (row 0: zero), so a commanded pose ahead of where the base
+        was is reproduced online, not the step between two commands."""
+        motors, targets = np.asarray(motors, np.float64), np.asarray(targets, np.float64)
+        if motors.shape != targets.shape or motors.ndim != 2:
+            raise ValueError(f"states {motors.shape} and targets {targets.shape} must both be (T, 13)")
+        pose = slice(BASE_X, BASE_YAW + 1)
+        if not len(motors) or self.identity:
+            return targets.copy()
+        if self.repr == "pose":                  # frame "start": the origin is the first observed state, as online
+            return to_start_frame(targets, motors[0, pose])
+        out = targets.copy()
+        out[0, pose] = 0.0
+        out[1:, pose] = base_step(motors[:-1, pose], targets[1:, pose])
+        return out
+
 
 def base_twist(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     """(3,) base pose (x, y, yaw) and its rate (ẋ, ẏ, yaẇ) in the odometry (or world) frame → (3,) the twist

@@ -105,3 +105,20 @@ def test_the_chunk_head_and_its_weight_come_together(model, optim, words):
     with pytest.raises(ConfigError, match=__import__("re").escape(words)):
         resolve_config("cpu", None, {**{f"model.{k}": v for k, v in model.items()},
                                      **{f"optim.{k}": v for k, v in optim.items()}})
+
+
+def test_every_shipped_msarnn_config_file_loads_and_validates():
+    """configs/train_*.toml and configs/study/*.toml (the baselines' own recipes apart) are the commands the
+    docs quote: each must still load, with no unknown key, and pass validation."""
+    from pathlib import Path
+
+    from msarnn.config import load_toml, resolve_config
+    root = Path(__file__).resolve().parents[2] / "configs"
+    files = sorted([*root.glob("train_*.toml"), *root.glob("study/*.toml")])
+    checked = 0
+    for path in files:
+        if load_toml(path).get("variant") in ("act", "act_ap", "dp"):
+            continue
+        resolve_config(config_file=path, default_recipe="cpu")
+        checked += 1
+    assert checked >= 20

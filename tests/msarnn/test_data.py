@@ -369,6 +369,23 @@ def test_command_mode_trains_towards_the_commands_and_feeds_the_states(tmp_path)
     assert torch.allclose(val.motor_in, next(full_sequences(plain_data, [0, 1], norm, batch_size=2)).motor)
 
 
+def test_command_mode_with_a_velocity_base_trains_towards_the_commanded_displacement(tmp_path):
+    """With base_repr = "velocity" the base target is the step from the state observed a step earlier to the
+    commanded pose (what the online decode turns back into that command), not the step between commands."""
+    from msarnn.data import use_command_targets
+    from robot_hal.odometry import base_step
+
+    folder = offset_commands(write_synthetic_dataset(tmp_path / "d", n=3, T=12), 0.02, 9)
+    data = load_episodes(folder, 8, 16)
+    states = [m.copy() for m in data.motor]
+    use_command_targets(data, "start", "velocity", folder)
+    for e in range(len(data)):
+        y = data.target(e)
+        assert np.allclose(y[0, 9:12], 0)
+        assert np.allclose(y[1:, 9:12], base_step(states[e][:-1, 9:12], data.commands[e][:-1, 9:12]), atol=1e-6)
+        assert np.allclose(y[1:, :9], data.commands[e][:-1, :9])
+
+
 def test_command_mode_needs_episodes_with_commands(data):
     from msarnn.data import use_command_targets
 

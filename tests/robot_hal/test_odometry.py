@@ -59,6 +59,32 @@ def test_online_decode_applies_the_predicted_step_to_the_latest_observed_pose():
     assert np.allclose(codec.decode(np.zeros(13))[9:12], motor[-2, 9:12])
 
 
+@pytest.mark.parametrize("frame,repr", [("start", "velocity"), ("start", "pose"), ("world", "velocity"), ("world", "pose")])
+def test_encoded_targets_decode_online_into_the_targets_themselves(frame, repr):
+    """encode_targets: whatever the view, a perfect prediction of row t + 1, decoded right after encoding
+    the state observed at t, is that target in the world frame — a commanded pose ahead of the base too."""
+    motor = _drive(seed=3)
+    rng = np.random.default_rng(4)
+    targets = motor + rng.normal(size=motor.shape) * 0.05    # commands that lead the observed states
+    targets[0] = motor[0]
+    want = BaseCodec(frame, repr).encode_targets(motor, targets)
+    assert np.array_equal(np.delete(want, [9, 10, 11], 1), np.delete(targets, [9, 10, 11], 1))
+    codec = BaseCodec(frame, repr)
+    for t in range(len(motor) - 1):
+        codec.encode(motor[t])
+        got = codec.decode(want[t + 1])
+        assert np.allclose(got[9:11], targets[t + 1, 9:11], atol=1e-9)
+        assert np.allclose(np.angle(np.exp(1j * (got[11] - targets[t + 1, 11]))), 0, atol=1e-9)
+    if repr == "velocity":                                   # not the step between two commands
+        assert np.allclose(want[0, 9:12], 0)
+        assert not np.allclose(want[1:, 9:12], BaseCodec(frame, repr).encode_sequence(targets)[1:, 9:12], atol=1e-3)
+
+
+def test_encoded_targets_refuse_mismatched_shapes():
+    with pytest.raises(ValueError, match=r"states \(5, 13\) and targets \(4, 13\) must both be \(T, 13\)"):
+        BaseCodec("start", "velocity").encode_targets(np.zeros((5, 13)), np.zeros((4, 13)))
+
+
 def test_the_pose_codec_is_the_odometry_frame_and_world_pose_the_identity():
     motor = _drive()
     seen = BaseCodec("start", "pose").encode_sequence(motor)
