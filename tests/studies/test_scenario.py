@@ -99,6 +99,20 @@ def test_builtin_sweeps_cover_the_papers_tables():
     assert len(ci.runs()) == 2 and ci.policies[0].name == "expert"
 
 
+def test_every_builtin_sweep_loads_and_names_only_shipped_checkpoints():
+    """A sweep file the docs quote must run from a fresh clone: it loads, and every checkpoint it names for
+    a task it runs is a shipped folder (the expert and other named policies apart)."""
+    sweeps = sorted((SCEN / "sweeps").glob("*.toml"))
+    assert len(sweeps) >= 10
+    for path in sweeps:
+        sweep = load_sweep(path)
+        for task in {s.task for s in sweep.scenarios}:
+            for p in sweep.policies:
+                ref = p.for_task(task)
+                if ref and ref.startswith("checkpoints/"):
+                    assert (SCEN.parent / ref / "checkpoint.json").exists(), (path.name, task, ref)
+
+
 def test_docs_describe_every_key():
     doc = (ROOT / "docs" / "scenarios.md").read_text()
     for keys in (*SCENARIO_KEYS.values(), *SWEEP_KEYS.values()):
