@@ -239,8 +239,7 @@ def use_command_targets(data: EpisodeData, base_frame: str, base_repr: str, sour
                            f"them (allowed for this data: target = 'state')")
     codec = BaseCodec(base_frame, base_repr)
     targets = [command_targets(m, c) for m, c in zip(data.motor, data.commands)]
-    data.targets = [np.asarray(t, np.float32) if codec.identity else codec.encode_targets(m, t).astype(np.float32)
-                    for m, t in zip(data.motor, targets)]
+    data.targets = [codec.encode_targets(m, t).astype(np.float32) for m, t in zip(data.motor, targets)]
 
 
 def split_indices(n: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
