@@ -31,8 +31,8 @@ import torch
 from safetensors.torch import load_file, save_file
 from safetensors import safe_open
 
-from msarnn.config import (VARIANTS, ConfigError, ModelConfig, TrainConfig, config_to_dict, model_config_from_dict,
-                           validate)
+from msarnn.config import VARIANTS, ConfigError, ModelConfig, TrainConfig, validate
+from msarnn.config_io import config_to_dict, model_config_from_dict
 from msarnn.baselines import BASELINE_VARIANTS
 from msarnn.data import MotorNormalizer, dataset_task
 from dataio.atomic import apply_umask

@@ -2,7 +2,7 @@
 
     cfg = resolve_config(recipe="cpu", config_file="configs/train_cpu.toml",
                          overrides={"model.variant": "sa", "optim.steps": 200})
-    save_config_toml(cfg, run_dir / "config.toml")     # the resolved config, loadable again
+    save_config_toml(cfg, run_dir / "config.toml")     # msarnn.config_io: the resolved config, loadable again
 
 A config file is TOML with an optional top-level `recipe = "paper" | "cpu"` and the sections
 `[model]`, `[data]`, `[optim]`, `[run]`; every key it sets overrides the recipe's value. Unknown
@@ -19,13 +19,11 @@ Recipes (see docs/model.md for the measurements behind the `cpu` one):
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from dataio import typed_toml
-from dataio.atomic import atomic_write_text
 from robot_hal.odometry import BASE_REPRS
 
 MOTOR_TARGETS = ("state", "command")  # [data] target: what the motor output predicts (DataConfig)
@@ -418,39 +416,3 @@ def resolve_config(recipe_name: str | None = None, config_file: str | Path | Non
     if overrides:
         cfg = apply_overrides(cfg, overrides)
     return validate(cfg, str(config_file) if config_file else "config")
-
-
-# ----------------------------------------------------------------------------------------------
-# serialization
-
-def config_to_dict(cfg) -> dict:
-    """Nested plain dict (tuples become lists) of a TrainConfig or any section."""
-    d = dataclasses.asdict(cfg)
-
-    def fix(x):
-        if isinstance(x, dict):
-            return {k: fix(v) for k, v in x.items()}
-        if isinstance(x, tuple):
-            return [fix(v) for v in x]
-        return x
-
-    return fix(d)
-
-
-def train_config_from_dict(d: dict, source: str = "<dict>") -> TrainConfig:
-    return validate(apply_dict(TrainConfig(), d, source), source)
-
-
-def model_config_from_dict(d: dict, source: str = "<dict>") -> ModelConfig:
-    return _update_section(ModelConfig(), d, f"{source}: [model]")
-
-
-def config_to_toml(cfg: TrainConfig) -> str:
-    try:
-        return typed_toml.to_toml({"recipe": cfg.recipe, **{name: getattr(cfg, name) for name in SECTIONS}})
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
-
-
-def save_config_toml(cfg: TrainConfig, path: str | Path) -> None:
-    atomic_write_text(path, config_to_toml(cfg))

@@ -15,7 +15,8 @@ import numpy as np
 
 from dataio.atomic import atomic_write_text
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import ConfigError, TrainConfig, train_config_from_dict, validate
+from msarnn.config import ConfigError, TrainConfig, validate
+from msarnn.config_io import train_config_from_dict
 from msarnn.data import BASE, MotorNormalizer, dataset_task, load_episodes, model_motors, split_indices
 
 STAGES_FILE = "stages.json"

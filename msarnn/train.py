@@ -43,8 +43,8 @@ from typing import Callable
 import torch
 
 from msarnn import checkpoint as ckpt_io
-from msarnn.config import (SECTIONS, ConfigError, TrainConfig, config_to_dict, save_config_toml,
-                           train_config_from_dict, validate)
+from msarnn.config import SECTIONS, ConfigError, TrainConfig, validate
+from msarnn.config_io import config_to_dict, save_config_toml, train_config_from_dict
 from msarnn.data import (MotorNormalizer, SequenceSampler, dataset_control_rate, dataset_task, full_sequences,
                          load_episodes, model_motors, split_indices, use_command_targets)
 from msarnn.loss import alpha_at, msarnn_loss

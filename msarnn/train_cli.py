@@ -10,7 +10,8 @@ import torch
 
 from msarnn import checkpoint as ckpt_io
 from msarnn.config import (MOTOR_TARGETS, RECIPES, ConfigError, TrainConfig, apply_overrides, resolve_config,
-                           train_config_from_dict, validate)
+                           validate)
+from msarnn.config_io import train_config_from_dict
 from msarnn.staged_run import seed_config_from_stage1
 from msarnn.train import train
 

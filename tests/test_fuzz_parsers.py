@@ -82,7 +82,8 @@ def test_fuzz_sweep(tmp_path):
 
 # ------------------------------------------------------------------------------ training config
 def test_fuzz_training_config(tmp_path):
-    from msarnn.config import ConfigError, config_to_dict, cpu_recipe, resolve_config
+    from msarnn.config import ConfigError, cpu_recipe, resolve_config
+    from msarnn.config_io import config_to_dict
 
     tree = config_to_dict(cpu_recipe())
     run = _file_parser(tmp_path, "c.toml", lambda p: resolve_config(None, p, default_recipe="cpu"))

@@ -39,7 +39,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from dataio import typed_toml
-from msarnn.config import ConfigError, _update_section, config_to_dict, load_toml
+from msarnn.config import ConfigError, _update_section, load_toml
+from msarnn.config_io import config_to_dict
 from msarnn.baselines import BASELINE_VARIANTS
 from dataio.atomic import atomic_write_text
 

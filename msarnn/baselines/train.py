@@ -32,7 +32,8 @@ from msarnn.baselines.act import act_loss
 from msarnn.baselines.config import (BaselineTrainConfig, baseline_config_from_dict, save_baseline_config_toml,
                                      validate)
 from msarnn.baselines.data import ChunkSampler, fixed_batches
-from msarnn.config import ConfigError, config_to_dict
+from msarnn.config import ConfigError
+from msarnn.config_io import config_to_dict
 from msarnn.data import MotorNormalizer, load_episodes, model_motors, split_indices
 from msarnn.interrupts import StopAtCheckpoint, restores_sigint
 from msarnn.losslog import CsvLog

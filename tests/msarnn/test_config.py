@@ -1,7 +1,7 @@
 import pytest
 
-from msarnn.config import (ConfigError, TrainConfig, config_to_dict, config_to_toml, cpu_recipe, load_toml,
-                           paper_recipe, resolve_config, save_config_toml, train_config_from_dict, validate)
+from msarnn.config import ConfigError, TrainConfig, cpu_recipe, load_toml, paper_recipe, resolve_config, validate
+from msarnn.config_io import config_to_dict, config_to_toml, save_config_toml, train_config_from_dict
 
 
 def test_paper_recipe_is_table_one():

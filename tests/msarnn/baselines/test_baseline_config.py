@@ -2,7 +2,8 @@ import pytest
 
 from msarnn.baselines.config import (ACTConfig, DPConfig, baseline_config_from_dict, baseline_recipe, config_to_toml,
                                      model_config_from_dict, resolve_baseline_config)
-from msarnn.config import ConfigError, config_to_dict
+from msarnn.config import ConfigError
+from msarnn.config_io import config_to_dict
 
 
 @pytest.mark.parametrize("variant", ["act", "act_ap", "dp"])
