@@ -81,6 +81,44 @@ def write_episode(path: str | Path, episode: Episode) -> None:
         )
 
 
+SELF_MASK_FILE = "self_mask.npz"
+
+
+def write_self_mask(data_dir: str | Path, mask: np.ndarray) -> Path:
+    """`data_dir/self_mask.npz` (atomic): mask (2, H, W) bool, the pixels of the (left, right) start frames in
+    which the robot sees its own body (PyBulletRobot.self_mask at the start pose), at the episodes' image size.
+    Optional in a dataset; training uses it where a synthesised view from further back must leave the robot's
+    body in place (msarnn.stage2.approach_frames)."""
+    mask = np.asarray(mask)
+    if mask.ndim != 3 or mask.shape[0] != 2 or mask.dtype != bool:
+        raise DatasetError(f"{data_dir}: a self mask is (2, H, W) bool, got {mask.shape} {mask.dtype}")
+    path = Path(data_dir) / SELF_MASK_FILE
+    with atomic_file(path) as f:
+        np.savez_compressed(f, mask=mask)
+    return path
+
+
+def load_self_mask(data_dir: str | Path, image_shape: tuple[int, int] | None = None) -> np.ndarray | None:
+    """(2, H, W) bool from `data_dir/self_mask.npz`, or None when the dataset has none; a mask of another size
+    than the episodes' images (`image_shape` (H, W)) or not (2, H, W) bool is a DatasetError naming the file."""
+    path = Path(data_dir) / SELF_MASK_FILE
+    if not path.exists():
+        return None
+
+    def read(z):
+        if "mask" not in z.files:
+            raise DatasetError(f"{path}: no 'mask' entry (entries: {sorted(z.files)}); write it with write_self_mask")
+        return z["mask"]
+
+    mask = _read_npz(path, read)
+    if mask.ndim != 3 or mask.shape[0] != 2 or mask.dtype != bool:
+        raise DatasetError(f"{path}: 'mask' must be (2, H, W) bool, got {mask.shape} {mask.dtype}")
+    if image_shape is not None and tuple(mask.shape[1:]) != tuple(image_shape):
+        raise DatasetError(f"{path}: mask is {mask.shape[1]}×{mask.shape[2]}, the episodes' images "
+                           f"{image_shape[0]}×{image_shape[1]}")
+    return mask
+
+
 def read_meta(path: str | Path) -> dict:
     """Read only the JSON metadata of an episode file (fast; validates the schema version)."""
     path = Path(path)

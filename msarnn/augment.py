@@ -31,7 +31,8 @@ def augment(frames: torch.Tensor, rng: np.random.Generator, aug: DataConfig,
         frames = (((frames - 0.5) * k + 0.5) * gain).clamp_(0.0, 1.0)
     if aug.zoom_out > 0:  # drawn last: the draws above are those of configs without it
         scale = float(rng.uniform(1.0 - aug.zoom_out, 1.0))
-        frames, keypoints = zoom_out(frames, scale, keypoints)
+        if aug.zoom_prob >= 1.0 or rng.uniform() < aug.zoom_prob:   # no extra draw at the default 1
+            frames, keypoints = zoom_out(frames, scale, keypoints, aug.zoom_focus)
     if aug.backdrop > 0 and rng.uniform() < aug.backdrop:  # drawn after the zoom, for the same reason
         frames = paint_backdrop(frames, rng, keypoints)
     return frames, keypoints
@@ -70,18 +71,37 @@ def paint_backdrop(frames: torch.Tensor, rng: np.random.Generator, keypoints: np
     return frames
 
 
-def zoom_out(frames: torch.Tensor, scale: float, keypoints: np.ndarray | None = None
-             ) -> tuple[torch.Tensor, np.ndarray | None]:
-    """frames (T, 2, 3, H, W) shrunk by `scale` ≤ 1 about the image centre (area filter), the border
-    filled by edge replication: the scene as from further away (a pinhole camera backing off along its
-    axis shrinks a scene at one depth about the principal point). Keypoints (T, 2, K, 2) follow."""
+def zoom_out(frames: torch.Tensor, scale: float, keypoints: np.ndarray | None = None,
+             focus: tuple[float, ...] = ()) -> tuple[torch.Tensor, np.ndarray | None]:
+    """frames (T, 2, 3, H, W) shrunk by `scale` ≤ 1 (area filter), the border filled by edge replication: the
+    scene as from further away. Keypoints (T, 2, K, 2) follow.
+
+    focus = () shrinks about the image centre at whole-pixel placement (the recipes before 2026-12-25): a
+    pinhole camera backing off along its own axis. focus = (row, col), normalized like the keypoints and
+    possibly outside [0, 1], shrinks about that point at sub-pixel placement (bilinear, edge-replicated):
+    a camera backing off along any straight line, whose focus of expansion is where that line's direction
+    projects. A robot that drives backwards with a camera pitched down moves the scene towards the horizon,
+    not towards the image centre (`PybulletRobot.drive_focus`; docs/model.md, "Thirteenth session"). Every
+    point at one depth moves the same way, u' − f = s·(u − f) with s = Z / (Z + Δ·cos θ), Z its depth along
+    the optical axis, Δ the distance backed off, θ the angle between the drive and that axis."""
     t, e, c, h, w = frames.shape
     nh, nw = max(2, round(h * scale)), max(2, round(w * scale))
     if (nh, nw) == (h, w):
         return frames, keypoints
     small = F.interpolate(frames.reshape(t * e, c, h, w), size=(nh, nw), mode="area")
-    top, left = (h - nh) // 2, (w - nw) // 2
-    out = F.pad(small, (left, w - nw - left, top, h - nh - top), mode="replicate").reshape(t, e, c, h, w)
+    if not focus:
+        top, left = (h - nh) // 2, (w - nw) // 2
+        out = F.pad(small, (left, w - nw - left, top, h - nh - top), mode="replicate").reshape(t, e, c, h, w)
+    else:
+        fr, fc = (float(v) for v in focus)
+        # pixel-centre scales (align_corners): small's pixel j sits at top + j on the output's pixel grid
+        top = fr * (h - 1) * (1.0 - (nh - 1) / (h - 1))
+        left = fc * (w - 1) * (1.0 - (nw - 1) / (w - 1))
+        gy = 2.0 * (torch.arange(h, dtype=frames.dtype) - top) / (nh - 1) - 1.0
+        gx = 2.0 * (torch.arange(w, dtype=frames.dtype) - left) / (nw - 1) - 1.0
+        grid = torch.stack(torch.meshgrid(gx, gy, indexing="xy"), dim=-1)           # (H, W, 2) as (x, y)
+        out = F.grid_sample(small, grid.expand(t * e, h, w, 2), mode="bilinear", padding_mode="border",
+                            align_corners=True).reshape(t, e, c, h, w)
     if keypoints is not None:
         rows = (top + keypoints[..., 0] * (nh - 1)) / max(h - 1, 1)
         cols = (left + keypoints[..., 1] * (nw - 1)) / max(w - 1, 1)

@@ -71,6 +71,13 @@ class DataConfig:
     shift_px: int = 0              # per-sequence image shift of up to ±shift_px pixels (both axes)
     zoom_out: float = 0.0          # per-sequence zoom-out by a scale drawn from [1-z, 1] (the scene as from further
                                    # away: msarnn.augment.zoom_out); stage 2's cached copies never zoom
+    zoom_prob: float = 1.0         # share of the sequences zoomed out (drawn per sequence); the rest keep the true
+                                   # scale, so the encoder also learns the near, grasping views as they are
+    zoom_focus: tuple[float, ...] = ()  # the point the zoom shrinks about, (row, col) normalized like the keypoints
+                                   # (may lie outside [0, 1]): () = the image centre (the recipes before 2026-12-25);
+                                   # the robot's drive focus (`scripts/drive_focus.py`: the horizon straight ahead,
+                                   # above the image for a camera pitched down) = the scene as from further back
+                                   # along the drive. Also the focus of stage 2's synthesised approaches
     backdrop: float = 0.0          # probability per sequence of one static rectangle of a random colour (20-60 % of
                                    # each side, the same in both eyes) that covers none of the task keypoints: a
                                    # backdrop or board the encoder must look past (msarnn.augment.paint_backdrop)
@@ -159,6 +166,9 @@ class StageTwoConfig:
     approach_copies: int = 0
     approach_extend: float = 0.0   # m, the largest extra distance (drawn uniformly in [0, approach_extend])
     approach_depth: float = 1.1    # m, camera-to-object distance in the first frame (the zoom's scale: Z / (Z + d))
+    approach_depth_at_goal: bool = False  # approach_depth is that distance where the demonstration's drive ends
+                                   # instead: each episode's first frame then sits approach_depth + its own
+                                   # forward travel away (demonstrations that start at different distances)
     checkpoint_every: int = 250
     val_every: int = 250
 
@@ -312,6 +322,10 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
         need(0.0 <= getattr(d, k) < 1.0, f"[data] {k} must be in [0, 1), got {getattr(d, k)}")
     need(d.shift_px >= 0, f"[data] shift_px must be ≥ 0, got {d.shift_px}")
     need(0.0 <= d.zoom_out < 1.0, f"[data] zoom_out must be in [0, 1), got {d.zoom_out}")
+    need(0.0 <= d.zoom_prob <= 1.0, f"[data] zoom_prob must be a probability in [0, 1], got {d.zoom_prob}")
+    need(len(d.zoom_focus) in (0, 2) and all(math.isfinite(v) and abs(v) <= 5.0 for v in d.zoom_focus),
+         f"[data] zoom_focus must be [] (the image centre) or [row, col], each finite within ±5 (normalized "
+         f"image coordinates), got {list(d.zoom_focus)}")
     need(0.0 <= d.backdrop <= 1.0, f"[data] backdrop must be a probability in [0, 1], got {d.backdrop}")
     need(d.motor_noise >= 0 and d.motor_offset_noise >= 0,
          f"[data] motor_noise and motor_offset_noise must be ≥ 0, got {d.motor_noise}, {d.motor_offset_noise}")
@@ -371,8 +385,6 @@ def validate(cfg: TrainConfig, source: str = "config") -> TrainConfig:
         need(getattr(s3, k) >= 1, f"[stage3] {k} must be ≥ 1, got {getattr(s3, k)}")
     need(s2.approach_copies == 0 or (s2.approach_extend > 0 and m.motor_dim == 13),
          "[stage2] approach_copies > 0 needs approach_extend > 0 and model.motor_dim = 13")
-    need(s2.approach_copies == 0 or d.target == "state",
-         "[stage2] approach_copies > 0 needs [data] target = 'state' (a synthesised approach has no commands)")
     for k in ("checkpoint_every", "val_every"):
         need(getattr(s2, k) >= 1, f"[stage2] {k} must be ≥ 1, got {getattr(s2, k)}")
     _check_sizes(cfg, need)

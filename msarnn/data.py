@@ -47,11 +47,12 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from msarnn.augment import augment
 from msarnn.config import DataConfig
 from msarnn.preprocess import resize_images  # noqa: F401  (torch-free home; re-exported)
-from dataio.dataset import DatasetError, list_episodes, load_episode
+from dataio.dataset import DatasetError, list_episodes, load_episode, load_self_mask
 
 STD_FLOOR = 1e-3
 
@@ -163,6 +164,8 @@ class EpisodeData:
     commands: list[np.ndarray] | None = None  # commands[e]: (T_e, D) the target sent at step t (raw, as recorded)
     targets: list[np.ndarray] | None = None   # targets[e]: (T_e, D) the loss targets when they are not `motor`
     # (`use_command_targets`), in the same representation as `motor`; None: the states are the targets
+    self_mask: torch.Tensor | None = None     # (2, 1, H, W) float in [0, 1]: the share of each resized pixel of the
+    # start frames that shows the robot's own body (the dataset's self_mask.npz, dataio.dataset), or None
 
     def first_target(self, e: int) -> int:
         return 0 if self.label_from is None else self.label_from[e]
@@ -199,6 +202,7 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
         if ep.length < min_length:
             raise DatasetError(f"{path}: {ep.length} steps; training needs at least {min_length}")
         images.append(episode_to_tensors(ep.left, ep.right, height, width))
+        source_shape = ep.left.shape[1:3]
         motor.append(ep.motor.astype(np.float32))
         commands.append(ep.target.astype(np.float32))
         names.append(path.name)
@@ -214,8 +218,12 @@ def load_episodes(data_dir: str | Path, height: int, width: int,
         raise DatasetError(f"{data_dir}: {sum(have)} of {len(have)} episodes hold keypoints_px; all or none must")
     if all(have) and len({kp.shape[2] for kp in keypoints}) > 1:
         raise DatasetError(f"{data_dir}: episodes hold different numbers of keypoints {sorted({kp.shape[2] for kp in keypoints})}")
+    mask = load_self_mask(data_dir, source_shape) if files else None
+    if mask is not None:
+        mask = F.interpolate(torch.from_numpy(mask).float()[:, None], size=(height, width), mode="area")
     return EpisodeData(images=images, motor=motor, names=names, height=height, width=width,
-                       keypoints=keypoints if all(have) else None, label_from=label_from, commands=commands)
+                       keypoints=keypoints if all(have) else None, label_from=label_from, commands=commands,
+                       self_mask=mask)
 
 
 def command_targets(motor: np.ndarray, commands: np.ndarray) -> np.ndarray:

@@ -55,16 +55,21 @@ from msarnn.schedules import warmup_cosine
 class PointCache:
     """points[e][k]: (T_e, 2, N, 2) float32 tensor, the frozen encoder's points of episode e's copy k;
     motors[e][k]: that copy's (T, D) motor vectors (model view, not normalized) when they are not the
-    episode's own (a synthesised longer approach, `extended_approach`), else None."""
+    episode's own (a synthesised longer approach, `extended_approach`), else None; targets[e][k] likewise its
+    loss targets when they are the commands ([data] target = "command": `extended_targets`), else None."""
 
     points: dict[int, list[torch.Tensor]]
     motors: dict[int, list[np.ndarray | None]] | None = None
+    targets: dict[int, list[np.ndarray | None]] | None = None
 
     def copies(self, e: int) -> int:
         return len(self.points[e])
 
     def motor(self, e: int, k: int) -> np.ndarray | None:
         return None if self.motors is None else self.motors[e][k]
+
+    def target(self, e: int, k: int) -> np.ndarray | None:
+        return None if self.targets is None else self.targets[e][k]
 
 
 def extended_approach(motor: np.ndarray, base_repr: str, extra: float) -> tuple[np.ndarray, int] | None:
@@ -93,14 +98,63 @@ def extended_approach(motor: np.ndarray, base_repr: str, extra: float) -> tuple[
     return np.concatenate([prefix, rest]).astype(np.float32), n
 
 
-def approach_frames(first: torch.Tensor, n: int, extra: float, depth: float) -> torch.Tensor:
+BASE = slice(9, 12)
+
+
+def forward_travel(motor: np.ndarray, base_repr: str) -> float:
+    """m the base moves forward (along its start heading) from the first to the last step of (T, 13) motor
+    vectors in the model's view (odometry frame: pose, or per-step displacements)."""
+    if base_repr == "pose":
+        return float(motor[-1, 9] - motor[0, 9])
+    return float(np.sum(motor[1:, 9]))  # base x, y, yaw in the 13-D motor vector (model view)
+
+
+def extended_targets(targets: np.ndarray, motor: np.ndarray, n: int, base_repr: str, extra: float) -> np.ndarray:
+    """The command targets (T, 13) of a demonstration (msarnn.data.command_targets, model view: row 0 the first
+    state, row t the command sent at t − 1) for its `extended_approach` (n + T, 13) motor vectors `motor`: in
+    the prefix the base is commanded where it then is (the drive is synthesised: command = the state it
+    reaches), everything else as the demonstrator's first command (held); row n, the step into the
+    demonstration's first state, likewise; then the demonstration's own commands, their base poses moved
+    `extra` ahead in the pose view (a velocity target is a displacement and stays)."""
+    if len(targets) < 2:
+        raise ValueError("an extended approach's targets need a demonstration of at least 2 steps")
+    held = np.asarray(targets[1], dtype=np.float64)
+    lead = np.repeat(held[None], n + 1, axis=0)
+    lead[:, BASE] = motor[:n + 1, BASE]
+    rest = np.array(targets[1:], dtype=np.float64, copy=True)
+    if base_repr == "pose":
+        rest[:, 9] += extra
+    return np.concatenate([lead, rest]).astype(np.float32)
+
+
+def approach_frames(first: torch.Tensor, n: int, extra: float, depth: float,
+                    focus: tuple[float, ...] = (), self_mask: torch.Tensor | None = None) -> torch.Tensor:
     """(n, 2, 3, H, W) float: the first frame (2, 3, H, W) as from `extra` m further back, growing back to
-    scale 1 while the base drives: step i zoomed out by Z / (Z + r_i), r_i = extra · (1 − i / n), Z = `depth`."""
+    scale 1 while the base drives: step i zoomed out by Z / (Z + r_i), r_i = extra · (1 − i / n), Z = `depth`
+    (the object's distance along the drive), about `focus` (msarnn.augment.zoom_out; () the image centre).
+    self_mask (2, 1, H, W) in [0, 1] (EpisodeData.self_mask): the robot's own body, which drives with its
+    cameras, stays where the first frame shows it — only the scene around it is zoomed, the body's pixels filled
+    first with the mean colour of the rest of their row (`fill_rows`) so no shrunk copy of it appears."""
+    scene = first if self_mask is None else fill_rows(first, self_mask)
     out = []
     for i in range(n):
         r = extra * (1.0 - i / n)
-        out.append(zoom_out(first[None], depth / (depth + r))[0][0])
+        zoomed = zoom_out(scene[None], depth / (depth + r), None, focus)[0][0]
+        if self_mask is not None:
+            zoomed = self_mask * first + (1.0 - self_mask) * zoomed
+        out.append(zoomed)
     return torch.stack(out)
+
+
+def fill_rows(frame: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """frame (2, 3, H, W), mask (2, 1, H, W) in [0, 1] → the frame with every pixel the mask touches replaced by the
+    mean colour of the untouched rest of its row (the frame's own pixel where a row is all mask)."""
+    keep = (mask <= 0).to(frame.dtype)
+    mask = 1.0 - keep
+    weight = keep.sum(dim=-1, keepdim=True)
+    mean = (frame * keep).sum(dim=-1, keepdim=True) / weight.clamp_min(1e-6)
+    mean = torch.where(weight > 1e-6, mean, frame)
+    return keep * frame + mask * mean
 
 
 @torch.no_grad()
@@ -113,6 +167,7 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
     device = next(model.parameters()).device
     out: dict[int, list[torch.Tensor]] = {}
     motors: dict[int, list[np.ndarray | None]] = {}
+    targets: dict[int, list[np.ndarray | None]] = {}
     train = set(train_idx)
     # the copies are colour-jittered only: a zoomed copy would teach the recurrent core that the object's
     # apparent size says nothing about how far it is (stage 1's zoom_out is for the encoder alone)
@@ -133,6 +188,7 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
             copies.append(torch.cat(pts, 0))
         out[e] = copies
         motors[e] = [None] * len(copies)
+        targets[e] = [None] * len(copies)
         s2 = cfg.stage2
         if e in train and s2.approach_copies > 0 and data.first_target(e) == 0:
             for j in range(s2.approach_copies):
@@ -141,11 +197,16 @@ def cache_points(model: MSARNN, data: EpisodeData, train_idx: Sequence[int], val
                 if ext is None:
                     continue
                 motor, n = ext
-                prefix = approach_frames(frames[0].float().div_(255.0), n, extra, s2.approach_depth).to(device)
+                depth = s2.approach_depth + (forward_travel(data.motor[e], cfg.data.base_repr)
+                                             if s2.approach_depth_at_goal else 0.0)
+                prefix = approach_frames(frames[0].float().div_(255.0), n, extra, depth,
+                                         cfg.data.zoom_focus, data.self_mask).to(device)
                 pl, pr = model.extract_points(prefix[:, 0], prefix[:, 1])
                 out[e].append(torch.cat([torch.stack([pl, pr], dim=1).float().cpu(), copies[0]], 0))
                 motors[e].append(motor)
-    return PointCache(out, motors)
+                targets[e].append(None if data.targets is None
+                                  else extended_targets(data.targets[e], motor, n, cfg.data.base_repr, extra))
+    return PointCache(out, motors, targets)
 
 
 @dataclass
@@ -236,7 +297,9 @@ class PointSampler:
         motors = [self.motor[e] if self.cache.motor(e, k) is None else self.normalizer.normalize(self.cache.motor(e, k))
                   for e, k in zip(eps, ks)]
         objects = None if self.objects is None else [self.objects[1][e] for e in eps]
-        targets = motors if self.target is None else [self.target[e] for e in eps]  # no approach copies then
+        targets = motors if self.target is None else [
+            self.target[e] if self.cache.target(e, k) is None else self.normalizer.normalize(self.cache.target(e, k))
+            for e, k in zip(eps, ks)]
         batch = _collate(points, targets, [self.data.first_target(e) for e in eps], objects,
                          inputs=None if self.target is None else motors)
         d = cfg.data

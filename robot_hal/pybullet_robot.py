@@ -47,7 +47,7 @@ from robot_hal.bullet import bullet_client, connect, pybullet  # PyBullet withou
 from robot_hal.interface import CONTROL_RATE_HZ, MOTOR_DOF, CommandResult, Observation, RobotInterface
 from robot_hal.safety import apply_safety, limits_from_spec
 from robot_hal.servo import RuckigServo, Setpoint
-from robot_hal.urdf_spec import DEFAULT_URDF, HOME_POSE, MOTOR_NAMES, load_robot_spec
+from robot_hal.urdf_spec import CAMERA_LINKS, DEFAULT_URDF, HOME_POSE, MOTOR_NAMES, load_robot_spec
 
 CAMERA_HFOV_DEG = 90.0  # ZED (1st gen) horizontal field of view; vertical follows from the aspect ratio
 CAMERA_NEAR, CAMERA_FAR = 0.02, 5.0  # m
@@ -330,6 +330,38 @@ class PyBulletRobot(RobotInterface):
             ndc = clip[ok, :2] / clip[ok, 3:4]
             out[e, ok, 0] = (1.0 - ndc[:, 1]) / 2.0
             out[e, ok, 1] = (ndc[:, 0] + 1.0) / 2.0
+        return out
+
+    def self_mask(self) -> np.ndarray:
+        """(2, H, W) bool: the pixels of the (left, right) image in which the robot sees its own body (arm,
+        gripper, base) at its current pose; rendered with PyBullet's segmentation, whatever the lighting.
+        A zoom-out that stands in for a start further back must leave these where they are: the robot's
+        body moves with its cameras (msarnn's synthesised approaches, `self_mask.npz` of a collection)."""
+        self._check_open()
+        if not self.render:
+            raise RuntimeError("self_mask needs a rendering robot (render=True)")
+        h, w = self.image_size
+        masks = []
+        for view in self._camera_views():
+            _, _, _, _, seg = self.client.getCameraImage(w, h, view, self._projection, renderer=pybullet.ER_TINY_RENDERER)
+            masks.append(np.asarray(seg).reshape(h, w) == self.body_id)
+        return np.stack(masks)
+
+    def drive_focus(self) -> np.ndarray:
+        """(2, 2): for the (left, right) camera the (row, col) image position, normalized as `project`, that the
+        scene expands from while the base drives straight ahead (shrinks towards when it backs off): where the
+        base's horizontal heading projects, the horizon straight ahead. With the head camera pitched down it
+        lies above the image (row < 0): backing off moves a scene towards the top of the frame, not towards
+        its centre. The focus a training-time zoom-out should shrink about to show the scene as from further
+        back (msarnn `[data] zoom_focus`, `scripts/drive_focus.py`). Twin-only (privileged geometry)."""
+        _, quat = self.link_pose("base_link")
+        heading = np.array(self.client.getMatrixFromQuaternion(quat)).reshape(3, 3)[:, 0]
+        heading[2] = 0.0
+        heading /= np.linalg.norm(heading)
+        out = np.empty((2, 2))
+        for e, name in enumerate(CAMERA_LINKS):
+            eye, _ = self.link_pose(name)
+            out[e] = self.project((eye + 1e6 * heading)[None])[e, 0]
         return out
 
     # ------------------------------------------------------------------ internals

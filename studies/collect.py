@@ -44,7 +44,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from dataio.dataset import SCHEMA_VERSION, DatasetError, Episode, episode_path, list_episodes, load_episode, write_episode
+from dataio.dataset import (SCHEMA_VERSION, SELF_MASK_FILE, DatasetError, Episode, episode_path, list_episodes,
+                            load_episode, write_episode, write_self_mask)
 from dataio.errors import InputError
 from dataio.progress import progress
 from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
@@ -309,6 +310,19 @@ def _recorded(out: Path, task: str) -> tuple[dict[int, bool], list[str]]:
     return done, notes
 
 
+def write_start_self_mask(out: str | Path) -> Path:
+    """`out/self_mask.npz` (dataio.dataset.write_self_mask): where the robot sees its own body in its start frames
+    (the home arm; the base's place does not change it), rendered by the twin at the cameras' image size."""
+    from robot_hal.pybullet_robot import PyBulletRobot
+
+    robot = PyBulletRobot(render=True)
+    try:
+        robot.reset()
+        return write_self_mask(out, robot.self_mask())
+    finally:
+        robot.close()
+
+
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
             placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
@@ -397,6 +411,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     out.mkdir(parents=True, exist_ok=True)
     if not sfile.exists():
         atomic_write_text(sfile, json.dumps(settings | {"fingerprints": fingerprints}, indent=2))
+    if not (out / SELF_MASK_FILE).exists():
+        write_start_self_mask(out)
     kept_before = {a for a, ok in done.items() if ok}
     max_attempts = int(np.ceil(episodes * max_attempts_factor)) + 5
 

@@ -67,3 +67,23 @@ def test_wrong_shape_and_missing_entry(tmp_path):
 def test_empty_folder(tmp_path):
     with pytest.raises(DatasetError, match="no episode_"):
         list_episodes(tmp_path)
+
+
+def test_self_mask_round_trips_and_bad_masks_name_the_file(tmp_path):
+    from dataio.dataset import SELF_MASK_FILE, load_self_mask, write_self_mask
+
+    assert load_self_mask(tmp_path) is None                                   # optional
+    mask = np.zeros((2, 4, 8), bool)
+    mask[:, 2:, 5:] = True
+    write_self_mask(tmp_path, mask)
+    assert np.array_equal(load_self_mask(tmp_path, (4, 8)), mask)
+    with pytest.raises(DatasetError, match=r"self_mask\.npz: mask is 4×8, the episodes' images 8×16"):
+        load_self_mask(tmp_path, (8, 16))
+    with pytest.raises(DatasetError, match=r"\(2, H, W\) bool"):
+        write_self_mask(tmp_path, mask.astype(np.uint8))
+    np.savez(tmp_path / SELF_MASK_FILE, mask=np.zeros((3, 4, 8), bool))
+    with pytest.raises(DatasetError, match=r"self_mask\.npz: 'mask' must be \(2, H, W\) bool"):
+        load_self_mask(tmp_path)
+    (tmp_path / SELF_MASK_FILE).write_bytes(b"not a zip")
+    with pytest.raises(DatasetError, match="self_mask.npz"):
+        load_self_mask(tmp_path)

@@ -290,6 +290,36 @@ def test_zoom_out_shrinks_the_scene_about_the_centre_and_the_keypoints_follow():
     assert torch.equal(plain, _augment(f, np.random.default_rng(4), DataConfig(brightness=0.2))[0])
 
 
+def test_zoom_out_about_a_focus_above_the_image_moves_the_scene_up_along_rays_from_the_focus():
+    """[data] zoom_focus: a camera pitched down that backs off sees the scene shrink towards the horizon above
+    the frame (PybulletRobot.drive_focus), not towards the image centre: the object moves up and towards the
+    focus, on the ray from the focus, by the scale, and the keypoints follow to a fraction of a pixel."""
+    from msarnn.augment import augment as _augment, zoom_out
+    from msarnn.config import DataConfig
+
+    f = torch.zeros(2, 2, 3, 32, 64)
+    f[:, :, :, 18:21, 44:48] = 1.0                                   # below and right of the centre
+    kp = np.zeros((2, 2, 1, 2), np.float32)
+    kp[..., 0], kp[..., 1] = 19.0 / 31, 45.5 / 63
+    focus = (-0.34, 0.5)
+    out, k = zoom_out(f, 0.6, kp, focus)
+    mass = out[0, 0, 0].numpy()
+    ys, xs = np.indices(mass.shape)
+    row, col = (ys * mass).sum() / mass.sum() / 31, (xs * mass).sum() / mass.sum() / 63
+    assert abs(row - k[0, 0, 0, 0]) < 0.01 and abs(col - k[0, 0, 0, 1]) < 0.01      # the keypoint follows
+    s = (k[0, 0, 0] - focus) / (kp[0, 0, 0] - focus)                # one scale on both axes, about the focus
+    assert s[0] == pytest.approx(s[1], abs=0.02) and s[0] == pytest.approx(0.6, abs=0.03)
+    assert k[0, 0, 0, 0] < kp[0, 0, 0, 0] - 0.2                     # well up the frame ...
+    centred = zoom_out(f, 0.6, kp)[1]
+    assert centred[0, 0, 0, 0] > 0.5                                 # ... where the centre zoom keeps it low
+    assert zoom_out(f, 1.0, kp, focus)[0] is f
+    # the focus is the config's: the same drawn scale, about another point
+    a = _augment(f, np.random.default_rng(4), DataConfig(zoom_out=0.5), kp)[1][0, 0, 0]
+    b = _augment(f, np.random.default_rng(4), DataConfig(zoom_out=0.5, zoom_focus=focus), kp)[1][0, 0, 0]
+    ratio = (b - focus) / (kp[0, 0, 0] - focus)
+    assert ratio[0] < 0.999 and ratio[0] == pytest.approx(ratio[1], abs=0.04) and b[0] < a[0]
+
+
 def test_backdrop_paints_one_static_rectangle_that_covers_no_keypoint():
     """[data] backdrop: one random-colour rectangle, the same in every frame and both eyes, never over a
     task keypoint in any frame; seeded; a config without it draws exactly as before."""

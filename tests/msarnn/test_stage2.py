@@ -204,6 +204,67 @@ def test_a_synthesised_longer_approach_drives_the_extra_distance_first_in_both_b
     assert frames.shape == (4, 2, 3, 16, 32)
 
 
+def test_a_synthesised_approach_is_commanded_where_it_drives_then_as_the_demonstration():
+    """extended_targets: the command targets of an extended approach — in the prefix the base commanded to the
+    state it then reaches and the arm to the demonstrator's first (held) command; then the demonstration's own
+    commands, their poses moved ahead by the extra distance (pose view) or unchanged (a velocity is relative)."""
+    from msarnn.data import command_targets
+    from msarnn.stage2 import extended_approach, extended_targets
+    from robot_hal.odometry import BaseCodec
+
+    world = np.zeros((30, 13))
+    world[:, 0] = np.linspace(0, 1, 30)
+    world[3:20, 9] = np.linspace(-0.4, 0.0, 17)
+    world[:3, 9], world[20:, 9] = -0.4, 0.0
+    commands = world.copy()
+    commands[:-1] = world[1:]
+    commands[:, 7] = -0.01                                            # the gripper squeezed past what it reaches
+    for rep in ("pose", "velocity"):
+        codec = BaseCodec("start", rep)
+        seen = codec.encode_sequence(world)
+        targets = codec.encode_targets(seen, command_targets(seen, BaseCodec("start", "pose").encode_sequence(commands)))
+        motor, n = extended_approach(seen, rep, 0.2)
+        ext = extended_targets(targets, motor, n, rep, 0.2)
+        assert ext.shape == motor.shape
+        assert np.allclose(ext[:n + 1, 9:12], motor[:n + 1, 9:12])         # the drive: commanded where it goes
+        assert np.allclose(ext[1:n + 1, 7], -0.01) and np.allclose(ext[1:n + 1, 0], targets[1, 0])   # held
+        shift = 0.2 if rep == "pose" else 0.0
+        assert np.allclose(ext[n + 1:, 9], targets[1:, 9] + shift, atol=1e-6)
+        assert np.allclose(ext[n + 1:, :9], targets[1:, :9])
+    with pytest.raises(ValueError, match="at least 2 steps"):
+        extended_targets(np.zeros((1, 13)), np.zeros((3, 13)), 2, "pose", 0.1)
+
+
+def test_stage2_trains_on_synthesised_approaches_towards_the_commands(data, tmp_path):
+    offset_commands(data, -0.2, 4)
+    cfg = replace(staged_config(), stage2=replace(staged_config().stage2, approach_copies=1, approach_extend=0.3))
+    cfg = replace(cfg, data=replace(cfg.data, target="command", base_frame="start", base_repr="velocity",
+                                    zoom_focus=(-0.3, 0.5)))
+    result = train(cfg, data, tmp_path / "run", quiet=True, log=lambda m: None)
+    assert ckpt_io.load_checkpoint(result.checkpoint).meta["train_config"]["data"]["zoom_focus"] == [-0.3, 0.5]
+
+
+def test_a_synthesised_approach_leaves_the_robots_own_body_in_place():
+    """approach_frames with a self mask: the scene shrinks, the robot's body (which drives with its cameras)
+    stays exactly where the first frame shows it, and no shrunk copy of the body appears elsewhere."""
+    from msarnn.stage2 import approach_frames, fill_rows
+
+    first = torch.full((2, 3, 16, 32), 0.6)
+    first[:, :, 2:5, 12:20] = 0.9                                    # the object, far up the frame
+    first[:, :, 10:16, 24:30] = 0.05                                 # the dark arm at the bottom
+    mask = torch.zeros(2, 1, 16, 32)
+    mask[:, :, 10:16, 24:30] = 1.0
+    plain = approach_frames(first, 3, 0.5, 1.0, (-0.3, 0.5))
+    kept = approach_frames(first, 3, 0.5, 1.0, (-0.3, 0.5), mask)
+    arm = mask[0, 0].bool()
+    assert torch.equal(kept[:, :, :, arm], first[None].expand(3, -1, -1, -1, -1)[:, :, :, arm])
+    assert (plain[0, 0, 0][arm] > 0.3).any()                          # without it the arm shrank away
+    assert (plain[0, 0, 0][~arm] < 0.3).any() and not (kept[0, 0, 0][~arm] < 0.3).any()   # and left a copy
+    assert not torch.equal(kept[0], first)                            # the scene still zoomed
+    filled = fill_rows(first, mask)
+    assert torch.allclose(filled[:, :, 12, 24:30], torch.tensor(0.6))  # the arm's rows: the rest's colour
+
+
 def test_stage2_trains_on_synthesised_approaches_deterministically(data, tmp_path):
     cfg = replace(staged_config(), stage2=replace(staged_config().stage2, approach_copies=1, approach_extend=0.3))
     assert_deterministic_and_not_plain(cfg, data, tmp_path)

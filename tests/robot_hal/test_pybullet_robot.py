@@ -322,3 +322,45 @@ def test_egl_renderer_draws_the_same_scene_when_available():
     finally:
         tiny.close()
         egl.close()
+
+
+def test_backing_off_shrinks_the_scene_about_the_drive_focus_above_the_image(robot):
+    """PyBulletRobot.drive_focus: the head camera is pitched down, so a scene seen from 1 m further back along
+    the base's heading is the near view shrunk about the horizon straight ahead (above the frame), one scale
+    on both image axes for each point — and not about the image centre (what a centred zoom-out assumes)."""
+    home = np.array(HOME_POSE)
+    robot.reset(home)
+    focus = robot.drive_focus()
+    assert np.all(focus[:, 0] < 0) and np.allclose(focus[:, 1], 0.5, atol=1e-6)
+    points = np.array([[0.62, 0.0, 0.72], [0.7, -0.15, 0.8], [0.55, 0.12, 0.75], [0.8, 0.2, 0.9]])
+    near = robot.project(points)
+    back = home.copy()
+    back[9] -= 1.0
+    try:
+        robot.reset(back)
+        assert np.allclose(robot.drive_focus(), focus, atol=1e-6)           # a translation leaves it
+        far = robot.project(points)
+    finally:
+        robot.reset()
+    assert np.all((near >= 0) & (near <= 1)) and np.all((far >= 0) & (far <= 1))
+    off_centre = []
+    for e in range(2):
+        s = (far[e] - focus[e]) / (near[e] - focus[e])                      # (K, 2): rows, cols
+        assert np.all((s > 0.3) & (s < 0.9))
+        assert np.allclose(s[:, 0], s[:, 1], atol=0.01), s                  # on the ray from the focus
+        c = (far[e] - 0.5) / (near[e] - 0.5)
+        off_centre.append(np.abs(c[:, 0] - c[:, 1]).max())
+    assert max(off_centre) > 0.2                                            # the centre is not that point
+
+
+def test_self_mask_is_where_the_robot_sees_its_own_arm(robot):
+    """PyBulletRobot.self_mask: the pixels of its own body; a raised arm leaves the lower frame, nothing else does."""
+    robot.reset()
+    mask = robot.self_mask()
+    h, w = robot.image_size
+    assert mask.shape == (2, h, w) and mask.dtype == bool and 0.01 < mask.mean() < 0.2
+    left, _ = robot.render_stereo()
+    assert left[mask[0]].mean() < left[~mask[0]].mean() - 30                # the dark arm against the light room
+    assert (mask[0] != mask[1]).any()                                        # two eyes, two views of it
+    with pytest.raises(RuntimeError, match="render=True"):
+        PyBulletRobot(render=False).self_mask()

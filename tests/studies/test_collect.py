@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from studies.collect import collect, check_dataset
-from dataio.dataset import list_episodes, load_episode
+from dataio.dataset import list_episodes, load_episode, load_self_mask
 
 TASK = "place_coffee"
 
@@ -115,6 +115,10 @@ def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_
     assert moving[-1] - moving[0] >= distance / tempo.cruise_speed * 10 - 5   # steps: as long as the distance needs
     assert ep.motor[-1, 9] == pytest.approx(tempo.stop_offset, abs=0.01)   # stopped off the mark, as drawn
     assert json.loads((tmp_path / "collect.json").read_text())["stop_jitter"] == 0.06
+    mask = load_self_mask(tmp_path, ep.left.shape[1:3])                     # where it sees its own arm at the start
+    assert mask is not None and 0.01 < mask.mean() < 0.2
+    dark = ep.left[0][mask[0]].mean(), ep.left[0][~mask[0]].mean()           # the arm is the dark thing in the frame
+    assert dark[0] < dark[1] - 30
 
 
 def test_horizon_is_a_collection_setting(tmp_path):
