@@ -112,8 +112,18 @@ def cli_main(args) -> int:
     if stage1 is not None:
         if args.resume:
             raise ConfigError("--stage1 starts a fresh run folder; --resume continues one: give one of them")
+        asked = cfg
         cfg = seed_config_from_stage1(cfg, stage1)
+        if args.seed is not None and args.seed != cfg.run.seed:
+            raise ConfigError(f"--seed {args.seed} with --stage1 {stage1}: stage 2 continues that run, whose seed "
+                              f"{cfg.run.seed} set its train/validation split and every draw; leave --seed out (or "
+                              f"give {cfg.run.seed}); another seed is another stage 1")
     log = lambda msg: print(f"[msarnn train] {msg}", flush=True)  # noqa: E731
+    if stage1 is not None:
+        taken = [f"{k} = {getattr(cfg.data, k)!r} (asked {getattr(asked.data, k)!r})" for k in vars(cfg.data)
+                 if getattr(cfg.data, k) != getattr(asked.data, k)]
+        if taken:
+            log("--stage1: [data] as stage 1 trained, not as --config says: " + "; ".join(taken))
     other = bool(getattr(args, "stage1_other_data", False))
     if other and stage1 is None:
         raise ConfigError("--stage1-other-data goes with --stage1 CKPT")

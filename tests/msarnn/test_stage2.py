@@ -401,3 +401,21 @@ def test_stage2_with_command_targets_feeds_the_states_and_trains_towards_the_com
     assert ckpt_io.load_checkpoint(result.checkpoint).meta["train_config"]["data"]["target"] == "command"
     free = replace(cfg, stage2=replace(cfg.stage2, free_run=1.0))                 # its command fed back
     assert train(free, data, tmp_path / "free", quiet=True, log=lambda m: None).steps == result.steps
+
+
+def test_the_cli_refuses_another_seed_with_stage1_and_says_which_data_settings_stage1_keeps(data, tmp_path, capsys):
+    """`msarnn train --stage1 CKPT` continues that run: a --seed other than its own would be silently dropped
+    (the split and every draw are stage 1's), so it is refused; [data] settings --config asks for that differ
+    from stage 1's are named in the log (stage 1's are used)."""
+    from msarnn.cli import main
+    from msarnn.config_io import save_config_toml
+
+    cfg = staged_config()
+    first = train(replace(cfg, stage2=StageTwoConfig()), data, tmp_path / "s1", quiet=True, log=lambda m: None)
+    conf = tmp_path / "c.toml"
+    save_config_toml(replace(cfg, data=replace(cfg.data, zoom_focus=(-0.3, 0.5))), conf)
+    base = ["train", "--data", str(data), "--config", str(conf), "--stage1", str(first.checkpoint)]
+    assert main(base + ["--out", str(tmp_path / "r4"), "--seed", "4"]) != 0
+    assert "--seed 4 with --stage1" in capsys.readouterr().err and not (tmp_path / "r4").exists()
+    assert main(base + ["--out", str(tmp_path / "r3"), "--seed", "3"]) == 0
+    assert "[data] as stage 1 trained, not as --config says: zoom_focus = () (asked (-0.3, 0.5))" in capsys.readouterr().out
