@@ -347,6 +347,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, run_dir: str | Path, *, resume
         cache = cache_points(model, data, train_idx, val_idx, cfg)
         log(f"stage 2: cached the frozen encoder's points of {len(cache.points)} episodes "
             f"({1 + cfg.stage2.copies} copies of each training episode) in {time.perf_counter() - t_cache:.1f} s")
+        if cfg.stage2.approach_copies > 0 and data.self_mask is None:
+            log(f"stage 2: {data_dir} holds no self_mask.npz, so the synthesised approaches shrink the robot's own "
+                f"body with the scene (`scripts/drive_focus.py --self-mask DIR` writes one for a twin collection)")
         probe = make_probe(model, data, cfg)
         if probe is not None:
             probe.to(device)

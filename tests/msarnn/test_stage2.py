@@ -240,8 +240,16 @@ def test_stage2_trains_on_synthesised_approaches_towards_the_commands(data, tmp_
     cfg = replace(staged_config(), stage2=replace(staged_config().stage2, approach_copies=1, approach_extend=0.3))
     cfg = replace(cfg, data=replace(cfg.data, target="command", base_frame="start", base_repr="velocity",
                                     zoom_focus=(-0.3, 0.5)))
-    result = train(cfg, data, tmp_path / "run", quiet=True, log=lambda m: None)
+    said = []
+    result = train(cfg, data, tmp_path / "run", quiet=True, log=said.append)
     assert ckpt_io.load_checkpoint(result.checkpoint).meta["train_config"]["data"]["zoom_focus"] == [-0.3, 0.5]
+    assert any("holds no self_mask.npz" in m for m in said)               # said, since the arm then shrinks too
+    from dataio.dataset import write_self_mask
+
+    write_self_mask(data, np.zeros((2, 16, 32), bool))
+    said.clear()
+    train(cfg, data, tmp_path / "masked", quiet=True, log=said.append)
+    assert not any("self_mask" in m for m in said)
 
 
 def test_a_synthesised_approach_leaves_the_robots_own_body_in_place():
