@@ -88,7 +88,7 @@ def write_self_mask(data_dir: str | Path, mask: np.ndarray) -> Path:
     """`data_dir/self_mask.npz` (atomic): mask (2, H, W) bool, the pixels of the (left, right) start frames in
     which the robot sees its own body (PyBulletRobot.self_mask at the start pose), at the episodes' image size.
     Optional in a dataset; training uses it where a synthesised view from further back must leave the robot's
-    body in place (msarnn.stage2.approach_frames)."""
+    body in place (msarnn.approach.approach_frames)."""
     mask = np.asarray(mask)
     if mask.ndim != 3 or mask.shape[0] != 2 or mask.dtype != bool:
         raise DatasetError(f"{data_dir}: a self mask is (2, H, W) bool, got {mask.shape} {mask.dtype}")

@@ -160,7 +160,7 @@ class StageTwoConfig:
     points_bf16: bool = False      # run the frozen encoder under bf16 autocast for the cache; the online policy of a
                                    # stage-2 checkpoint runs it the same way (msarnn.online.train_bf16). Off: eager bf16
                                    # convolutions are ~40× slower than float32 on this CPU (docs/benchmarks.md)
-    # longer approaches synthesised from the demonstrations (msarnn.stage2.extended_approach; issue 21): per
+    # longer approaches synthesised from the demonstrations (msarnn.approach.extended_approach; issue 21): per
     # training episode `approach_copies` sequences that start up to `approach_extend` m further back, the first
     # frame zoomed out as from there and growing back while the base drives the extra distance; 0 = none
     approach_copies: int = 0

@@ -184,7 +184,7 @@ def test_stage2_can_learn_the_base_as_a_velocity_on_a_pose_trained_stage1(data, 
 
 
 def test_a_synthesised_longer_approach_drives_the_extra_distance_first_in_both_base_views():
-    from msarnn.stage2 import approach_frames, extended_approach
+    from msarnn.approach import approach_frames, extended_approach
     from robot_hal.odometry import BaseCodec
 
     world = np.zeros((40, 13))
@@ -209,7 +209,7 @@ def test_a_synthesised_approach_is_commanded_where_it_drives_then_as_the_demonst
     state it then reaches and the arm to the demonstrator's first (held) command; then the demonstration's own
     commands, their poses moved ahead by the extra distance (pose view) or unchanged (a velocity is relative)."""
     from msarnn.data import command_targets
-    from msarnn.stage2 import extended_approach, extended_targets
+    from msarnn.approach import extended_approach, extended_targets
     from robot_hal.odometry import BaseCodec
 
     world = np.zeros((30, 13))
@@ -255,7 +255,7 @@ def test_stage2_trains_on_synthesised_approaches_towards_the_commands(data, tmp_
 def test_a_synthesised_approach_leaves_the_robots_own_body_in_place():
     """approach_frames with a self mask: the scene shrinks, the robot's body (which drives with its cameras)
     stays exactly where the first frame shows it, and no shrunk copy of the body appears elsewhere."""
-    from msarnn.stage2 import approach_frames, fill_rows
+    from msarnn.approach import approach_frames, fill_rows
 
     first = torch.full((2, 3, 16, 32), 0.6)
     first[:, :, 2:5, 12:20] = 0.9                                    # the object, far up the frame
