@@ -68,6 +68,9 @@ def add_collect(sub) -> None:
                    help="each task object's (x, y) drawn in ± this around its place (default: the task's nominal "
                         "0.03, as the scenario files' nominal condition); wider makes the object's depth something "
                         "only the images tell")
+    p.add_argument("--cruise-speed", type=number(0.02, 0.4, " m/s"), nargs=2, metavar=("LO", "HI"), default=None,
+                   help="with a cruise: the range each demonstration's cruise speed is drawn from (default 0.08 0.16 "
+                        "m/s; faster cruises leave more of an evaluation's horizon to the grasp after a far start)")
     p.add_argument("--horizon", type=count(1, 2000), default=150,
                    help="control steps per episode (default 150; longer drives need more: 250 covers 0.85 m starts)")
     p.set_defaults(func=_cmd_collect)
@@ -79,7 +82,8 @@ def _cmd_collect(args) -> int:
     summary = collect(args.task, args.episodes, args.out, workers=args.workers, seed=args.seed,
                       start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
                       start_jitter=args.start_jitter, horizon=args.horizon, stop_jitter=args.stop_jitter,
-                      object_jitter=args.object_jitter)
+                      object_jitter=args.object_jitter,
+                      cruise_speed=None if args.cruise_speed is None else tuple(args.cruise_speed))
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

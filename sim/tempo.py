@@ -56,6 +56,16 @@ REACHES = ("arrive", "set_off")
 MAX_STOP_OFFSET = 0.1
 
 
+def check_cruise_speed(speed) -> tuple[float, float]:
+    """(lo, hi) m/s of a cruise-speed draw, CRUISE_LIMITS[0] ≤ lo ≤ hi ≤ CRUISE_LIMITS[1]; else ValueError."""
+    ok = (isinstance(speed, (tuple, list)) and len(speed) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in speed))
+    if not ok or not CRUISE_LIMITS[0] <= speed[0] <= speed[1] <= CRUISE_LIMITS[1]:
+        raise ValueError(f"cruise speed range {speed!r}: allowed two speeds lo ≤ hi in "
+                         f"{CRUISE_LIMITS[0]} .. {CRUISE_LIMITS[1]} m/s")
+    return float(speed[0]), float(speed[1])
+
+
 @dataclass(frozen=True)
 class Tempo:
     speed_scale: float = 1.0
@@ -119,11 +129,13 @@ def draw_tempo(rng: np.random.Generator) -> Tempo:
     return Tempo(speed_scale=round(speed, 4), **_draw_pauses(rng))
 
 
-def draw_cruise_tempo(rng: np.random.Generator, reach: str = "arrive", stop_jitter: float = 0.0) -> Tempo:
-    """One demonstration's cruise: a speed from CRUISE_SPEED, then the pauses as `draw_tempo` draws
-    them, then (only with `stop_jitter` > 0) a stop offset U[-stop_jitter, +stop_jitter] m; the arm's
-    speed is not scaled, its move timed by `reach` (REACHES)."""
-    speed = float(rng.uniform(*CRUISE_SPEED))
+def draw_cruise_tempo(rng: np.random.Generator, reach: str = "arrive", stop_jitter: float = 0.0,
+                      speed: tuple[float, float] = CRUISE_SPEED) -> Tempo:
+    """One demonstration's cruise: a speed drawn uniformly in `speed` (m/s, default CRUISE_SPEED), then the
+    pauses as `draw_tempo` draws them, then (only with `stop_jitter` > 0) a stop offset
+    U[-stop_jitter, +stop_jitter] m; the arm's speed is not scaled, its move timed by `reach` (REACHES)."""
+    check_cruise_speed(speed)
+    speed = float(rng.uniform(*speed))
     pauses = _draw_pauses(rng)
     offset = round(float(rng.uniform(-stop_jitter, stop_jitter)), 4) if stop_jitter > 0 else 0.0
     return Tempo(cruise_speed=round(speed, 4), reach=reach, stop_offset=offset, **pauses)

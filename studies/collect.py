@@ -54,7 +54,7 @@ from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import append_record, open_log, repair_cut_line
 from studies.jobs import executor, run_jobs
 from studies.scenario import EpisodeSpec
-from sim.tempo import MAX_STOP_OFFSET, Tempo, draw_cruise_tempo, draw_tempo
+from sim.tempo import CRUISE_SPEED, MAX_STOP_OFFSET, Tempo, check_cruise_speed, draw_cruise_tempo, draw_tempo
 
 HORIZON = 150
 PLACEMENTS = ("taught", "fixed", "continuous", "wide")
@@ -326,13 +326,15 @@ def write_start_self_mask(out: str | Path) -> Path:
 def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
             placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
-            horizon: int = HORIZON, stop_jitter: float = 0.0, object_jitter: float | None = None) -> dict:
+            horizon: int = HORIZON, stop_jitter: float = 0.0, object_jitter: float | None = None,
+            cruise_speed: tuple[float, float] | None = None) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict.
     `object_jitter` [m]: the half-width of each task object's (x, y) draw (None: the task's nominal, as
     the scenario files' nominal condition).
     `horizon`: control steps per episode (longer drives need more than the default 150; an attempt
     the expert does not finish inside it fails and is not kept). `stop_jitter` [m]: a cruise's stop
-    offset is drawn in ±this per attempt (sim.tempo; cruise tempos only)."""
+    offset is drawn in ±this per attempt (sim.tempo; cruise tempos only). `cruise_speed` (lo, hi) [m/s]: the
+    range a cruise's speed is drawn from (None: sim.tempo.CRUISE_SPEED; cruise tempos only)."""
     if task not in TASK_REGISTRY:
         raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -365,6 +367,14 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if stop_jitter > 0 and not tempo.startswith("cruise"):
         raise InputError(f"--stop-jitter {stop_jitter} with --tempo {tempo}: allowed only with a cruise "
                          f"(--tempo cruise or cruise-set-off)")
+    if cruise_speed is not None:
+        if not tempo.startswith("cruise"):
+            raise InputError(f"--cruise-speed {cruise_speed} with --tempo {tempo}: allowed only with a cruise "
+                             f"(--tempo cruise or cruise-set-off)")
+        try:
+            cruise_speed = check_cruise_speed(cruise_speed)
+        except ValueError as e:
+            raise InputError(f"--cruise-speed: {e}") from None
     object_jitter = checked_object_jitter(object_jitter)
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
@@ -381,6 +391,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         settings["stop_jitter"] = float(stop_jitter)
     if object_jitter is not None:
         settings["object_jitter"] = object_jitter
+    if cruise_speed is not None and cruise_speed != CRUISE_SPEED:
+        settings["cruise_speed"] = list(cruise_speed)
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -388,7 +400,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             old = json.loads(sfile.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
-        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter", "object_jitter") if isinstance(old, dict) and k in old and k not in settings)]
+        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter", "object_jitter", "cruise_speed") if isinstance(old, dict) and k in old and k not in settings)]
         if not isinstance(old, dict) or {k: old.get(k) for k in keys} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
         then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
@@ -400,7 +412,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
     make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon,
-                                  float(stop_jitter), object_jitter)
+                                  float(stop_jitter), object_jitter, cruise_speed or CRUISE_SPEED)
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -456,25 +468,27 @@ class PacedExpert:
 
 
 def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str, start_jitter: float,
-                      stop_jitter: float = 0.0) -> tuple[float, Tempo]:
+                      stop_jitter: float = 0.0, cruise_speed: tuple[float, float] = CRUISE_SPEED) -> tuple[float, Tempo]:
     """(start distance [m], Tempo) of attempt `attempt`: `start_distance` plus a uniform draw in
     ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied") or
     draw_cruise_tempo ("cruise"; "cruise-set-off": the arm moving as it sets off), both from a generator seeded by (`seed`, `attempt`) of their own (the
-    layout's draws are unchanged)."""
+    layout's draws are unchanged); a cruise's speed is drawn in `cruise_speed` (m/s)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
     distance = round(start_distance + float(rng.uniform(-start_jitter, start_jitter)), 4) if start_jitter > 0 else start_distance
-    draw = {"varied": draw_tempo, "cruise": lambda r: draw_cruise_tempo(r, stop_jitter=stop_jitter),
-            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off", stop_jitter=stop_jitter)}.get(tempo)
+    draw = {"varied": draw_tempo, "cruise": lambda r: draw_cruise_tempo(r, stop_jitter=stop_jitter, speed=cruise_speed),
+            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off", stop_jitter=stop_jitter,
+                                                          speed=cruise_speed)}.get(tempo)
     return distance, (draw(rng) if draw else Tempo())
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
                    start_jitter: float = 0.0, horizon: int = HORIZON, stop_jitter: float = 0.0,
-                   object_jitter: float | None = None) -> Callable[[int], Attempt]:
+                   object_jitter: float | None = None,
+                   cruise_speed: tuple[float, float] = CRUISE_SPEED) -> Callable[[int], Attempt]:
     varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
 
     def make_attempt(a: int) -> Attempt:
-        distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter, stop_jitter)
+        distance, pace = attempt_variation(a, seed, start_distance, tempo, start_jitter, stop_jitter, cruise_speed)
         spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon,
                             object_jitter=object_jitter)
         meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}

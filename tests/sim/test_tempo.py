@@ -56,6 +56,15 @@ def test_cruise_draws_are_seeded_in_range_and_leave_the_other_draws_alone():
     assert "cruise_speed" not in draw_tempo(np.random.default_rng(0)).to_dict() and not Tempo().cruise
 
 
+def test_a_cruise_speed_range_is_drawn_from_and_a_bad_one_is_refused():
+    fast = [draw_cruise_tempo(np.random.default_rng([3, i]), speed=(0.14, 0.22)) for i in range(50)]
+    assert all(0.14 <= t.cruise_speed <= 0.22 for t in fast) and max(t.cruise_speed for t in fast) > CRUISE_SPEED[1]
+    assert draw_cruise_tempo(np.random.default_rng(7), speed=CRUISE_SPEED) == draw_cruise_tempo(np.random.default_rng(7))
+    for bad in ((0.2, 0.1), (0.01, 0.1), (0.1, 0.5), (0.1,), ("0.1", 0.2), (True, 0.2)):
+        with pytest.raises(ValueError, match="allowed two speeds lo ≤ hi in 0.02 .. 0.4 m/s"):
+            draw_cruise_tempo(np.random.default_rng(0), speed=bad)
+
+
 def test_cruise_fractions_rise_hold_and_fall():
     s = cruise_fractions(40, 8)
     v = np.diff(np.concatenate([[0.0], s]))

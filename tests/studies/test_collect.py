@@ -91,6 +91,10 @@ def test_varied_tempo_and_start_jitter_are_seeded_and_recorded(tmp_path):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="varied", stop_jitter=0.05)
     with pytest.raises(ValueError, match=r"--stop-jitter 0.3: allowed 0 .. 0.1 m"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="cruise", stop_jitter=0.3)
+    with pytest.raises(ValueError, match=r"--cruise-speed \(0.1, 0.2\) with --tempo varied: allowed only with a cruise"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="varied", cruise_speed=(0.1, 0.2))
+    with pytest.raises(ValueError, match=r"--cruise-speed: cruise speed range \(0.2, 0.1\): allowed two speeds lo ≤ hi"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="cruise", cruise_speed=(0.2, 0.1))
     with pytest.raises(ValueError, match=r"--tempo 'slow': allowed \['fixed', 'varied', 'cruise', 'cruise-set-off'\]"):
         collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, tempo="slow")
 
@@ -100,6 +104,8 @@ def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_
     the drive from a far start lasts longer, stops where --stop-jitter drew, and still succeeds."""
     from studies.collect import attempt_variation
 
+    fast = [attempt_variation(a, 2, 0.6, "cruise", 0.25, 0.06, (0.18, 0.24))[1] for a in range(20)]
+    assert all(0.18 <= t.cruise_speed <= 0.24 for t in fast)
     draws = [attempt_variation(a, 2, 0.6, "cruise", 0.25, 0.06) for a in range(20)]
     assert all(t.cruise for _, t in draws) and draws == [attempt_variation(a, 2, 0.6, "cruise", 0.25, 0.06) for a in range(20)]
     assert all(abs(t.stop_offset) <= 0.06 for _, t in draws) and len({t.stop_offset for _, t in draws}) == 20
@@ -115,6 +121,13 @@ def test_a_cruise_collection_drives_at_the_drawn_speed_for_as_long_as_the_start_
     assert moving[-1] - moving[0] >= distance / tempo.cruise_speed * 10 - 5   # steps: as long as the distance needs
     assert ep.motor[-1, 9] == pytest.approx(tempo.stop_offset, abs=0.01)   # stopped off the mark, as drawn
     assert json.loads((tmp_path / "collect.json").read_text())["stop_jitter"] == 0.06
+    assert "cruise_speed" not in json.loads((tmp_path / "collect.json").read_text())   # the default range: no key
+    with pytest.raises(ValueError, match="holds a collection made with"):   # another speed range is another collection
+        collect("take_kettle", 1, tmp_path, workers=1, seed=2, quiet=True, tempo="cruise", start_jitter=0.25,
+                start_distance=0.6, horizon=250, stop_jitter=0.06, cruise_speed=(0.18, 0.24))
+    again = collect("take_kettle", 1, tmp_path, workers=1, seed=2, quiet=True, tempo="cruise", start_jitter=0.25,
+                    start_distance=0.6, horizon=250, stop_jitter=0.06, cruise_speed=(0.08, 0.16))   # the default, named
+    assert again["kept"] == 1
     mask = load_self_mask(tmp_path, ep.left.shape[1:3])                     # where it sees its own arm at the start
     assert mask is not None and 0.01 < mask.mean() < 0.2
     dark = ep.left[0][mask[0]].mean(), ep.left[0][~mask[0]].mean()           # the arm is the dark thing in the frame
