@@ -27,7 +27,8 @@ As in the paper, demonstrations come from the taught starts and the nominal cond
 disturbances, unseen starts and longer start distances are for evaluation, never training data.
 
 How it runs: an attempt is an `Attempt` = episode spec (a scenario-like `EpisodeSpec`: task, world
-seed, start, placement; `attempt_spec`) × policy ("expert", or studies.dagger's learner-then-expert)
+seed, start, placement; `attempt_spec`, with the attempt's seeded layout, start distance and tempo drawn in
+studies.attempt_draws) × policy ("expert", or studies.dagger's learner-then-expert)
 × recorder (`EpisodeWriter`: what is written per step). `run_attempts` puts attempts on the job loop
 that sweeps use (studies.jobs.run_jobs, a process pool), and each runs in the one episode runner,
 studies.rollout.run_scenario_episode; studies.dagger uses the same loop with its own attempts.
@@ -48,20 +49,17 @@ from dataio.dataset import (SCHEMA_VERSION, SELF_MASK_FILE, DatasetError, Episod
                             load_episode, write_episode, write_self_mask)
 from dataio.errors import InputError
 from dataio.progress import progress
-from sim.tasks import TASK_REGISTRY, TAUGHT_LATERAL, TAUGHT_PLACEMENT, TaskConfig
+from sim.tasks import TASK_REGISTRY, TaskConfig
 from dataio.atomic import atomic_write_text
 from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import append_record, open_log, repair_cut_line
 from studies.jobs import executor, run_jobs
 from studies.scenario import EpisodeSpec
-from sim.tempo import CRUISE_SPEED, MAX_STOP_OFFSET, Tempo, check_cruise_speed, draw_cruise_tempo, draw_tempo
+from sim.tempo import CRUISE_SPEED, MAX_STOP_OFFSET, check_cruise_speed
+from studies.attempt_draws import (HORIZON, MAX_OBJECT_JITTER, PLACEMENTS, TEMPOS, WIDE_PLACEMENT,  # noqa: F401
+                                   PacedExpert, attempt_layout, attempt_spec, attempt_variation, checked_object_jitter,
+                                   episode_seed)
 
-HORIZON = 150
-PLACEMENTS = ("taught", "fixed", "continuous", "wide")
-#: half-width [m] of the object offsets of `placements="wide"`: twice the taught placements' range, so the
-#: object moves in the image about as far as the starts move the scene (docs/model.md, "Placements as wide as the starts")
-WIDE_PLACEMENT = 0.10
-TEMPOS = ("fixed", "varied", "cruise", "cruise-set-off")
 #: the largest --start-jitter [m]. With the default 0.5 m start, ±0.15 keeps it a "50 cm" start; wider
 #: ranges (e.g. 0.6 ± 0.25: drives of 0.35-0.85 m) teach a drive whose length only the images tell, and
 #: still keep the 100 and 150 cm distances out of the training data (docs/model.md)
@@ -69,53 +67,8 @@ MAX_START_JITTER = 0.35
 #: a jittered start range stays below this [m]: the 100 and 150 cm distance studies' starts never in training data
 MAX_JITTERED_START = 0.9
 MAX_HORIZON = 2000
-#: the largest --object-jitter [m]: each task object's (x, y) drawn in ± this around its place (the
-#: scenario files' nominal is TaskConfig's 0.03); wider draws make the object's depth in the scene
-#: something only the images tell (docs/model.md, "The object's depth")
-MAX_OBJECT_JITTER = 0.10
-
-
-def checked_object_jitter(value, where: str = "--object-jitter") -> float | None:
-    """`value` as the half-width [m] of the objects' draw (None: the task's nominal), or an InputError
-    naming `where` and the allowed range."""
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_OBJECT_JITTER:
-        raise InputError(f"{where} {value!r}: allowed 0 .. {MAX_OBJECT_JITTER} m")
-    return float(value)
-
-
-def attempt_layout(attempt: int, placements: str = "taught", seed: int = 0) -> tuple[float, float]:
-    """(lateral start offset, lateral object offset) [m] of attempt `attempt`: the 3 taught starts crossed
-    with 3 taught placements ("taught"), the nominal place ("fixed"), or a uniform draw over the taught
-    placement range seeded by (`seed`, `attempt`) ("continuous"), or both drawn ("wide"): the start
-    uniformly over the taught starts' range [-15, +15] cm and the object offset, independently, over
-    ±`WIDE_PLACEMENT` — the object's place in the image then is not told by the table's."""
-    if placements not in PLACEMENTS:
-        raise ValueError(f"placements {placements!r}: allowed {list(PLACEMENTS)}")
-    n = len(TAUGHT_LATERAL)
-    lateral = TAUGHT_LATERAL[attempt % n]
-    if placements == "wide":
-        rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x51DE]))
-        lateral = float(rng.uniform(min(TAUGHT_LATERAL), max(TAUGHT_LATERAL)))
-        return lateral, float(rng.uniform(-WIDE_PLACEMENT, WIDE_PLACEMENT))
-    if placements == "taught":
-        placement = TAUGHT_PLACEMENT[(attempt // n) % len(TAUGHT_PLACEMENT)]
-    elif placements == "continuous":
-        rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x91ACE]))
-        placement = float(rng.uniform(min(TAUGHT_PLACEMENT), max(TAUGHT_PLACEMENT)))
-    else:
-        placement = 0.0
-    return lateral, placement
-
-
 ATTEMPTS_FILE = "attempts.jsonl"
 SETTINGS_FILE = "collect.json"
-
-
-def episode_seed(seed: int, attempt: int) -> int:
-    """The world seed of attempt `attempt` in a collection seeded with `seed` (stable across versions)."""
-    return int(np.random.SeedSequence([seed, attempt]).generate_state(1)[0])
 
 
 def package_version() -> str:
@@ -125,19 +78,6 @@ def package_version() -> str:
         return version("stereo-msarnn")
     except PackageNotFoundError:  # running from a source tree without installation
         return "0+unknown"
-
-
-def attempt_spec(task: str, index: int, seed: int, start_distance: float, lateral: float, placement: float,
-                 horizon: int = HORIZON, object_jitter: float | None = None) -> EpisodeSpec:
-    """The episode of attempt `index` as a scenario episode: the task's nominal jitter (or
-    `object_jitter` [m], the half-width of each task object's (x, y) draw), world seed
-    `episode_seed(seed, index)`, the given lateral start and object offset [m]."""
-    nominal = TaskConfig()
-    jitter = nominal.position_jitter if object_jitter is None else float(object_jitter)
-    return EpisodeSpec(scenario="collect", label="nominal", task=task, episode=index, seed=episode_seed(seed, index),
-                       horizon=horizon, start_distance=start_distance, lateral_offset=lateral, start_kind="range",
-                       start_index=-1, position_jitter=jitter, yaw_jitter=nominal.yaw_jitter,
-                       size_scale=nominal.size_scale, placement=placement)
 
 
 @dataclass(frozen=True)
@@ -449,36 +389,6 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
     if len(kept) < episodes:
         summary["error"] = f"only {len(kept)} of {episodes} attempts succeeded within {max_attempts} attempts"
     return summary
-
-
-@dataclass(frozen=True)
-class PacedExpert:
-    """The policy of a collection attempt at a drawn tempo, built in the worker (studies.rollout): the
-    task's expert with `set_tempo(tempo)` (sim.tempo)."""
-
-    tempo: Tempo
-
-    def make(self, world, base: Path | None = None):
-        expert = world.task.make_expert()
-        expert.set_tempo(self.tempo)
-        return expert
-
-    def __str__(self) -> str:
-        return f"expert at tempo {self.tempo.to_dict()}"
-
-
-def attempt_variation(attempt: int, seed: int, start_distance: float, tempo: str, start_jitter: float,
-                      stop_jitter: float = 0.0, cruise_speed: tuple[float, float] = CRUISE_SPEED) -> tuple[float, Tempo]:
-    """(start distance [m], Tempo) of attempt `attempt`: `start_distance` plus a uniform draw in
-    ±`start_jitter`, and the fixed tempo or one drawn by sim.tempo.draw_tempo ("varied") or
-    draw_cruise_tempo ("cruise"; "cruise-set-off": the arm moving as it sets off), both from a generator seeded by (`seed`, `attempt`) of their own (the
-    layout's draws are unchanged); a cruise's speed is drawn in `cruise_speed` (m/s)."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, 0x7E3F0]))
-    distance = round(start_distance + float(rng.uniform(-start_jitter, start_jitter)), 4) if start_jitter > 0 else start_distance
-    draw = {"varied": draw_tempo, "cruise": lambda r: draw_cruise_tempo(r, stop_jitter=stop_jitter, speed=cruise_speed),
-            "cruise-set-off": lambda r: draw_cruise_tempo(r, reach="set_off", stop_jitter=stop_jitter,
-                                                          speed=cruise_speed)}.get(tempo)
-    return distance, (draw(rng) if draw else Tempo())
 
 
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
