@@ -11,7 +11,9 @@ Written by `msarnn collect` (`studies.collect`), read by training (`msarnn.data`
   optional (twin-only, privileged; absent in datasets from real robots):
     keypoints_px  (T, 2, K, 2) float32 image positions of the task's K keypoints (sim.tasks: Task.keypoints)
                                        in the (left, right) image at step t, (row, col) normalized like
-                                       attention points; NaN where behind the camera
+                                       attention points; NaN where behind the camera. A collection
+                                       made with `--anchor-keypoints` appends the task's anchor keypoints
+                                       (Task.anchor_keypoints) after them; meta["anchor_keypoints"] = A
 
 Files are named `episode_XXXXXX.npz` by episode index. Writes are atomic (temporary file, fsync,
 rename), so a killed collection never leaves a half-written episode behind.

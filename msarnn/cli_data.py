@@ -71,6 +71,10 @@ def add_collect(sub) -> None:
     p.add_argument("--cruise-speed", type=number(0.02, 0.4, " m/s"), nargs=2, metavar=("LO", "HI"), default=None,
                    help="with a cruise: the range each demonstration's cruise speed is drawn from (default 0.08 0.16 "
                         "m/s; faster cruises leave more of an evaluation's horizon to the grasp after a far start)")
+    p.add_argument("--anchor-keypoints", action="store_true",
+                   help="also record the task's anchor keypoints (twin-only: retrieve_clothing's basket wall facing the "
+                        "robot, in view from far where the garment is hidden) after its keypoints, so the keypoint "
+                        "term ties attention points to them too")
     p.add_argument("--horizon", type=count(1, 2000), default=150,
                    help="control steps per episode (default 150; longer drives need more: 250 covers 0.85 m starts)")
     p.set_defaults(func=_cmd_collect)
@@ -83,7 +87,8 @@ def _cmd_collect(args) -> int:
                       start_distance=args.start_distance, placements=args.placements, tempo=args.tempo,
                       start_jitter=args.start_jitter, horizon=args.horizon, stop_jitter=args.stop_jitter,
                       object_jitter=args.object_jitter,
-                      cruise_speed=None if args.cruise_speed is None else tuple(args.cruise_speed))
+                      cruise_speed=None if args.cruise_speed is None else tuple(args.cruise_speed),
+                      anchor_keypoints=args.anchor_keypoints)
     print(json.dumps(summary, indent=2))
     print(f"dataset: {summary['out']} ({summary['kept']} episodes; attempts in {Path(summary['out']) / 'attempts.jsonl'})")
     return 1 if "error" in summary else 0

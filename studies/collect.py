@@ -49,7 +49,7 @@ from dataio.dataset import (SCHEMA_VERSION, SELF_MASK_FILE, DatasetError, Episod
                             load_episode, write_episode, write_self_mask)
 from dataio.errors import InputError
 from dataio.progress import progress
-from sim.tasks import TASK_REGISTRY, TaskConfig
+from sim.tasks import TASK_REGISTRY, Task, TaskConfig
 from dataio.atomic import atomic_write_text
 from dataio.fingerprint import fingerprint_differences
 from dataio.jsonl import append_record, open_log, repair_cut_line
@@ -85,12 +85,14 @@ class EpisodeWriter:
     """The recorder of a collection attempt (studies.rollout): both images, the motor vector, the
     commanded target and the stage flags after every step, and the task keypoints' image positions at
     every observation; written as `out_dir/episode_{index:06d}.npz` (dataio.dataset, atomic) when the
-    episode succeeds, with `extra_meta` merged into its metadata."""
+    episode succeeds, with `extra_meta` merged into its metadata. `anchor_keypoints`: the task's anchor
+    keypoints recorded after its keypoints (Task.anchor_keypoints; `collect --anchor-keypoints`)."""
 
     out_dir: str
     index: int
     collection_seed: int
     extra_meta: dict = field(default_factory=dict)
+    anchor_keypoints: bool = False
 
     def open(self, world) -> "_Recording":
         return _Recording(self, world)
@@ -106,7 +108,7 @@ class _Recording:
     def wrap(self, policy):
         from studies.rollout import KeypointRecorder
 
-        return KeypointRecorder(policy, self.world, self.keypoints)
+        return KeypointRecorder(policy, self.world, self.keypoints, anchors=self.writer.anchor_keypoints)
 
     def on_step(self, t, obs, action, res, flags) -> None:
         self.lefts.append(obs.left)
@@ -131,6 +133,7 @@ class _Recording:
             "task_settings": world.task.settings(),
             "success": True,
             "condition": "nominal",
+            **({"anchor_keypoints": int(len(world.task.anchor_keypoints()))} if w.anchor_keypoints else {}),
             **w.extra_meta,
         }
         write_episode(
@@ -267,14 +270,15 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             start_distance: float = 0.5, max_attempts_factor: float = 2.0, quiet: bool = False,
             placements: str = "taught", tempo: str = "fixed", start_jitter: float = 0.0,
             horizon: int = HORIZON, stop_jitter: float = 0.0, object_jitter: float | None = None,
-            cruise_speed: tuple[float, float] | None = None) -> dict:
+            cruise_speed: tuple[float, float] | None = None, anchor_keypoints: bool = False) -> dict:
     """Collect `episodes` successful expert demonstrations of `task` into `out`; returns a summary dict.
     `object_jitter` [m]: the half-width of each task object's (x, y) draw (None: the task's nominal, as
     the scenario files' nominal condition).
     `horizon`: control steps per episode (longer drives need more than the default 150; an attempt
     the expert does not finish inside it fails and is not kept). `stop_jitter` [m]: a cruise's stop
     offset is drawn in ±this per attempt (sim.tempo; cruise tempos only). `cruise_speed` (lo, hi) [m/s]: the
-    range a cruise's speed is drawn from (None: sim.tempo.CRUISE_SPEED; cruise tempos only)."""
+    range a cruise's speed is drawn from (None: sim.tempo.CRUISE_SPEED; cruise tempos only). `anchor_keypoints`:
+    record the task's anchor keypoints after its keypoints (Task.anchor_keypoints; a task without any is refused)."""
     if task not in TASK_REGISTRY:
         raise InputError(f"--task {task!r}: allowed {sorted(TASK_REGISTRY)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -316,6 +320,10 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         except ValueError as e:
             raise InputError(f"--cruise-speed: {e}") from None
     object_jitter = checked_object_jitter(object_jitter)
+    with_anchors = sorted(n for n, c in TASK_REGISTRY.items() if c.anchor_keypoints is not Task.anchor_keypoints)
+    if anchor_keypoints and task not in with_anchors:
+        raise InputError(f"--anchor-keypoints with --task {task}: allowed only for a task with anchor keypoints "
+                         f"({with_anchors})")
     try:
         TaskConfig(start_distance=start_distance - start_jitter)
         TaskConfig(start_distance=start_distance + start_jitter)
@@ -333,6 +341,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
         settings["object_jitter"] = object_jitter
     if cruise_speed is not None and cruise_speed != CRUISE_SPEED:
         settings["cruise_speed"] = list(cruise_speed)
+    if anchor_keypoints:
+        settings["anchor_keypoints"] = True
     fingerprints = {"policy": policy_fingerprint("expert")}
     sfile = out / SETTINGS_FILE
     if sfile.exists():
@@ -340,7 +350,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
             old = json.loads(sfile.read_bytes().decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"{sfile}: not a collection settings file ({e}); use another --out") from None
-        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter", "object_jitter", "cruise_speed") if isinstance(old, dict) and k in old and k not in settings)]
+        keys = [*settings, *(k for k in ("tempo", "start_jitter", "stop_jitter", "object_jitter", "cruise_speed", "anchor_keypoints") if isinstance(old, dict) and k in old and k not in settings)]
         if not isinstance(old, dict) or {k: old.get(k) for k in keys} != settings:
             raise InputError(f"{out}: holds a collection made with {old}; asked for {settings}. Use another --out.")
         then = old.get("fingerprints") if isinstance(old.get("fingerprints"), dict) else fingerprints  # older: unchecked
@@ -352,7 +362,7 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
                          f"use another --out")
     repair_cut_line(out / ATTEMPTS_FILE, note=lambda line: print(f"[collect] {line}", file=sys.stderr))
     make_attempt = _attempt_maker(task, out, seed, start_distance, placements, tempo, float(start_jitter), horizon,
-                                  float(stop_jitter), object_jitter, cruise_speed or CRUISE_SPEED)
+                                  float(stop_jitter), object_jitter, cruise_speed or CRUISE_SPEED, bool(anchor_keypoints))
     check_attempt_log(out / ATTEMPTS_FILE, make_attempt)
     done, notes = _recorded(out, task) if out.is_dir() else ({}, [])
     for note in notes:
@@ -394,7 +404,8 @@ def collect(task: str, episodes: int, out: str | Path, workers: int = 1, seed: i
 def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, placements: str, tempo: str = "fixed",
                    start_jitter: float = 0.0, horizon: int = HORIZON, stop_jitter: float = 0.0,
                    object_jitter: float | None = None,
-                   cruise_speed: tuple[float, float] = CRUISE_SPEED) -> Callable[[int], Attempt]:
+                   cruise_speed: tuple[float, float] = CRUISE_SPEED,
+                   anchor_keypoints: bool = False) -> Callable[[int], Attempt]:
     varied = tempo != "fixed" or start_jitter > 0  # else the attempts (and files) of collections made before
 
     def make_attempt(a: int) -> Attempt:
@@ -402,7 +413,7 @@ def _attempt_maker(task: str, out: Path, seed: int, start_distance: float, place
         spec = attempt_spec(task, a, seed, distance, *attempt_layout(a, placements, seed), horizon=horizon,
                             object_jitter=object_jitter)
         meta = {"tempo": pace.to_dict(), "start_distance": distance} if varied else {}
-        return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta),
+        return Attempt(a, spec, EpisodeWriter(str(out), a, seed, extra_meta=meta, anchor_keypoints=anchor_keypoints),
                        policy="expert" if pace.fixed else PacedExpert(pace), log=meta)
     return make_attempt
 

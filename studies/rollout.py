@@ -34,16 +34,19 @@ TRACE_KEYS = ("points_left", "points_right", "h_motor")
 
 class KeypointRecorder:
     """Wraps a policy: appends the task keypoints' image positions (2, K, 2) (robot.project: row, col in
-    [0, 1] per eye) at every observation it is given, before the policy acts on it."""
+    [0, 1] per eye) at every observation it is given, before the policy acts on it; with `anchors`, the
+    task's anchor keypoints after them (2, K + A, 2; Task.anchor_keypoints)."""
 
-    def __init__(self, policy, world, rows: list) -> None:
-        self.policy, self.world, self.rows = policy, world, rows
+    def __init__(self, policy, world, rows: list, anchors: bool = False) -> None:
+        self.policy, self.world, self.rows, self.anchors = policy, world, rows, anchors
 
     def reset(self) -> None:
         self.policy.reset()
 
     def step(self, obs):
-        self.rows.append(self.world.robot.project(self.world.task.keypoints()))
+        task = self.world.task
+        points = np.concatenate([task.keypoints(), task.anchor_keypoints()]) if self.anchors else task.keypoints()
+        self.rows.append(self.world.robot.project(points))
         return self.policy.step(obs)
 
 

@@ -124,6 +124,14 @@ class Task(abc.ABC):
         images) for the attention-tracking check and the optional object-point loss. Default: none."""
         return np.zeros((0, 3))
 
+    def anchor_keypoints(self) -> np.ndarray:
+        """(A, 3) world positions [m] of points on the fixture that holds the task's object, in view from every
+        start (twin-only, privileged): where an attention point can find the task from far when the object
+        itself is hidden — from 150 cm retrieve_clothing's garment lies behind the basket's front wall.
+        `msarnn collect --anchor-keypoints` records them after `keypoints()`, so the keypoint term ties the next
+        attention points to them. Default: none."""
+        return np.zeros((0, 3))
+
     def start_pose(self) -> np.ndarray:
         """(13,) the robot's start pose: home arm, base at (-start_distance, lateral_offset, 0)."""
         from robot_hal.urdf_spec import HOME_POSE

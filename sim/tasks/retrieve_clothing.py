@@ -271,6 +271,16 @@ class RetrieveClothing(Task):
         """(1, 3): the cloth's centroid (mean of its simulation nodes), world frame."""
         return self.nodes().mean(axis=0)[None, :]
 
+    def anchor_keypoints(self) -> np.ndarray:
+        """(1, 3): the centre of the basket's outer wall that faces the robot's approach (its outward normal the
+        nearest to world −x, whatever the basket's yaw), half the rim's height up, world frame. The garment lies
+        flat on the basket's floor: from far the front wall hides it, and this wall is what a far view shows."""
+        p, r = self.basket_frame()
+        normals = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+        n = normals[int(np.argmin((normals @ r.T)[:, 0]))]
+        s = self._scale
+        return (p + r @ (n * BASKET_OUTER_HALF * s + np.array([0.0, 0.0, 0.5 * BASKET_RIM * s])))[None, :]
+
     # ------------------------------------------------------------------ privileged state
     def nodes(self) -> np.ndarray:
         """(N, 3) cloth node positions [m], world frame."""

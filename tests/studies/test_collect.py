@@ -169,3 +169,26 @@ def test_object_jitter_widens_each_objects_draw_and_is_recorded(tmp_path):
         collect(TASK, 1, tmp_path / "d", workers=1, seed=3, quiet=True)   # the nominal jitter: another collection
     with pytest.raises(ValueError, match=r"--object-jitter 0.2: allowed 0 .. 0.1 m"):
         collect(TASK, 1, tmp_path / "x", seed=3, quiet=True, object_jitter=0.2)
+
+
+def test_anchor_keypoints_are_recorded_after_the_task_keypoints_and_refused_for_a_task_without_them(tmp_path):
+    """--anchor-keypoints: the recorder projects the task's keypoints, then its anchor keypoints (2, K + A, 2);
+    without the flag only the keypoints, as every collection before it; a task with no anchors is refused
+    before anything runs."""
+    from types import SimpleNamespace
+
+    from studies.rollout import KeypointRecorder
+
+    task = SimpleNamespace(keypoints=lambda: np.array([[1.0, 0, 0]]), anchor_keypoints=lambda: np.array([[2.0, 0, 0]]))
+    robot = SimpleNamespace(project=lambda pts: np.stack([pts[:, :2], pts[:, :2] + 0.5]))   # (2, K, 2)
+    world = SimpleNamespace(task=task, robot=robot)
+    policy = SimpleNamespace(step=lambda obs: "acted", reset=lambda: None)
+    rows, plain = [], []
+    assert KeypointRecorder(policy, world, rows, anchors=True).step(None) == "acted"
+    KeypointRecorder(policy, world, plain).step(None)
+    assert rows[0].shape == (2, 2, 2) and rows[0][0, 1, 0] == 2.0 and rows[0][0, 0, 0] == 1.0
+    assert plain[0].shape == (2, 1, 2)
+    with pytest.raises(ValueError, match=r"--anchor-keypoints with --task take_kettle: allowed only for a task with "
+                                         r"anchor keypoints \(\['retrieve_clothing'\]\)"):
+        collect("take_kettle", 1, tmp_path / "x", seed=5, quiet=True, anchor_keypoints=True)
+    assert not (tmp_path / "x").exists()

@@ -157,3 +157,27 @@ def test_the_expert_presses_its_fingertips_on_the_floor_when_it_pinches():
     first = [held for held, _, _ in rows].index(True)
     _, reached, commanded = rows[first]
     assert commanded < reached - 0.008, (reached, commanded)
+
+
+def test_the_anchor_keypoint_is_the_basket_wall_facing_the_robot_in_view_from_every_distance():
+    """Task.anchor_keypoints: the outer wall's centre whose normal points nearest to −x (the robot's approach),
+    whatever the basket's drawn yaw; projected into both eyes inside the frame from 50 and 150 cm, below
+    the garment's centroid (the wall stands in front of it)."""
+    for seed in (0, 3):
+        for distance in (0.5, 1.5):
+            w = World(WorldConfig(task="retrieve_clothing", seed=seed, render=False,
+                                  task_config=TaskConfig(start_distance=distance)))
+            try:
+                w.reset()
+                task = w.task
+                anchor = task.anchor_keypoints()
+                assert anchor.shape == (1, 3)
+                p, r = task.basket_frame()
+                local = r.T @ (anchor[0] - p)
+                assert np.isclose(max(abs(local[0]), abs(local[1])), BASKET_OUTER_HALF * task._scale)
+                assert (anchor[0] - p)[0] < -0.8 * BASKET_OUTER_HALF * task._scale       # the side facing the robot
+                px = w.robot.project(np.concatenate([task.keypoints(), anchor]))          # (2, 2, 2)
+                assert np.all((px > 0) & (px < 1)), px
+                assert np.all(px[:, 1, 0] > px[:, 0, 0])                                   # lower in the image
+            finally:
+                w.close()
