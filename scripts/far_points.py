@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--near", type=float, default=0.5)
     ap.add_argument("--distances", type=float, nargs="+", default=[1.0, 1.5])
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 108)))
+    ap.add_argument("--keypoint", type=int, default=0,
+                    help="which keypoint to measure against: an index into the task's keypoints followed by its "
+                         "anchor keypoints (Task.anchor_keypoints; default 0, the first keypoint)")
     args = ap.parse_args(argv)
     if args.near <= 0 or any(d <= args.near for d in args.distances):
         ap.error(f"--distances {args.distances} must all be greater than --near {args.near} (> 0)")
@@ -69,20 +72,24 @@ def main(argv: list[str] | None = None) -> int:
         world = World(WorldConfig(args.task, seed, TaskConfig(start_distance=distance), render=True))
         try:
             obs = world.reset()
-            return (obs.left, obs.right, world.robot.project(world.task.keypoints()), world.robot.drive_focus(),
-                    world.robot.self_mask())
+            points = np.concatenate([world.task.keypoints(), world.task.anchor_keypoints()])
+            if not 0 <= args.keypoint < len(points):
+                ap.error(f"--keypoint {args.keypoint}: allowed 0 .. {len(points) - 1} ({args.task} has "
+                         f"{len(world.task.keypoints())} keypoints and {len(world.task.anchor_keypoints())} anchors)")
+            kp = world.robot.project(points)[:, args.keypoint:args.keypoint + 1]
+            return obs.left, obs.right, kp, world.robot.drive_focus(), world.robot.self_mask()
         finally:
             world.close()
 
     views = {(s, d): view(s, d) for s in args.seeds for d in [args.near, *args.distances]}
-    print(f"{args.task}: nearest left attention point to the first keypoint [px of 256×128], median (max) over "
+    print(f"{args.task}: nearest left attention point to keypoint {args.keypoint} [px of 256×128], median (max) over "
           f"seeds {args.seeds}")
     print("| checkpoint | zoom_focus | " + " | ".join(f"{d:.2f} m real | zoomed | body kept" for d in
                                                   args.distances) + " |")
     print("|---|---|" + "---|---|---|" * len(args.distances))
     for name, pol in policies.items():
         focus = _zoom_focus(pol)
-        figs = probe(pol, views, args.seeds, args.near, args.distances, focus)
+        figs = probe(pol, views, args.seeds, args.near, args.distances, focus)   # views' keypoints: the one asked for
         cells = [" | ".join(f"{np.median(v):.1f} ({np.max(v):.1f})" for v in figs[d].values()) for d in args.distances]
         print(f"| {name} | {[round(v, 3) for v in focus] if focus else 'centre'} | " + " | ".join(cells) + " |")
     return 0
