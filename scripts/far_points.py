@@ -72,10 +72,11 @@ def main(argv: list[str] | None = None) -> int:
         world = World(WorldConfig(args.task, seed, TaskConfig(start_distance=distance), render=True))
         try:
             obs = world.reset()
-            points = np.concatenate([world.task.keypoints(), world.task.anchor_keypoints()])
+            own, anchors = world.task.keypoints(), world.task.anchor_keypoints()
+            points = np.concatenate([own, anchors])
             if not 0 <= args.keypoint < len(points):
                 ap.error(f"--keypoint {args.keypoint}: allowed 0 .. {len(points) - 1} ({args.task} has "
-                         f"{len(world.task.keypoints())} keypoints and {len(world.task.anchor_keypoints())} anchors)")
+                         f"{len(own)} keypoints and {len(anchors)} anchors)")
             kp = world.robot.project(points)[:, args.keypoint:args.keypoint + 1]
             return obs.left, obs.right, kp, world.robot.drive_focus(), world.robot.self_mask()
         finally:
@@ -131,9 +132,9 @@ def probe(policy, views: dict, seeds: list[int], near: float, distances: list[fl
 
 def _zoom_focus(policy) -> tuple[float, ...]:
     """The checkpoint's training [data] zoom_focus (() = about the centre, also for checkpoints from before it)."""
-    from msarnn.checkpoint import load_checkpoint
+    from msarnn.checkpoint import read_meta
 
-    meta = load_checkpoint(policy.checkpoint_path).meta
+    meta = read_meta(policy.checkpoint_path)[0]                       # the metadata alone, not the weights again
     return tuple(float(v) for v in ((meta.get("train_config") or {}).get("data") or {}).get("zoom_focus", ()) or ())
 
 
