@@ -28,24 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-FINGER = 7  # motor index of the left finger's opening [m] (robot_hal.interface.FINGERS)
-
-
-def closing_step(motor: np.ndarray, open_above: float, closed_below: float) -> int | None:
-    """motor (T, D) observed → the first step whose finger opening is below `closed_below` after one above
-    `open_above` (the grip's re-arming rule), or None when the gripper never closes."""
-    armed = False
-    for t, opening in enumerate(np.asarray(motor)[:, FINGER]):
-        if opening > open_above:
-            armed = True
-        elif armed and opening < closed_below:
-            return t
-    return None
-
-
-def summary(values: list[float]) -> str:
-    return "–" if not values else f"{np.median(values):.1f} ({min(values):.1f}…{max(values):.1f})"
-
+from studies.traced_eval import closing_step, median_range  # noqa: E402
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -100,8 +83,8 @@ def main() -> None:
           f"last {args.window} steps, cm |")
     print("|---|---|---|---|---|")
     for name, group in (("grasped", [x for x in closed if x["grasp"]]), ("missed", [x for x in closed if not x["grasp"]])):
-        print(f"| {name} | {len(group)} | {summary([x['above_grasp_cm'] for x in group])} | "
-              f"{summary([x['to_surface_cm'] for x in group])} | {summary([x['rise_cm'] for x in group])} |")
+        print(f"| {name} | {len(group)} | {median_range([x['above_grasp_cm'] for x in group])} | "
+              f"{median_range([x['to_surface_cm'] for x in group])} | {median_range([x['rise_cm'] for x in group])} |")
 
 
 if __name__ == "__main__":

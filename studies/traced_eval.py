@@ -41,3 +41,30 @@ def traced_episodes(run: Path, scenario_path: Path, task: str | None = None) -> 
             raise TracedEvalError(f"{index}: episode {r['episode']} has no trace (run `msarnn eval` with --traces)")
     episodes = max([scenario.episodes] + [r["episode"] + 1 for r in records])
     return records, dataclasses.replace(scenario, episodes=episodes)
+
+
+FINGER = 7  # motor index of the left finger's opening [m] (robot_hal.interface.FINGERS)
+
+
+def closing_step(motor, open_above: float, closed_below: float) -> int | None:
+    """motor (T, D) observed → the first step whose finger opening is below `closed_below` after one above
+    `open_above` (a gripper that closes after having been open), or None when it never does."""
+    import numpy as np
+
+    armed = False
+    for t, opening in enumerate(np.asarray(motor)[:, FINGER]):
+        if opening > open_above:
+            armed = True
+        elif armed and opening < closed_below:
+            return t
+    return None
+
+
+def median_range(values: list[float], signed: bool = False) -> str:
+    """'median (min…max)' at one decimal ('+' signs when `signed`), '–' for no values."""
+    import numpy as np
+
+    if not values:
+        return "–"
+    f = "+.1f" if signed else ".1f"
+    return f"{np.median(values):{f}} ({min(values):{f}}…{max(values):{f}})"
