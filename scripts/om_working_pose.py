@@ -1,16 +1,17 @@
 #!/usr/bin/env python3
-"""Is open_microwave's working base pose a function of what the cameras see?
+"""Is open_microwave's lateral drive a function of what the cameras see?
 
     .venv/bin/python scripts/om_working_pose.py [--attempts 54] [--seed 0]
 
 For the attempts of `msarnn collect --task open_microwave --seed S` (the taught layout), builds each
-attempt's world (no physics steps, no rendering) and evaluates the expert's working base pose by two
-rules: the one before 2026-12-22 (turn to face the microwave: base yaw = the door's heading, the closed
-handle at WORK_OFFSET in that frame) and the expert's (`OpenMicrowaveExpert._work_base`: keep the
-robot's heading). Prints, per rule, the largest and median spread of the working base's lateral place
-inside one start × placement cell, the residual of that place after a linear fit on the handle's
-lateral place (what the images show), and the range of the working yaw. A residual of centimetres is
-a drive the demonstrations take for reasons the images do not tell.
+attempt's world (no physics steps, no rendering) and evaluates the working base pose by three rules:
+turn to face the microwave (before 2026-12-22: base yaw = the door's heading, the closed handle at
+WORK_OFFSET in that frame), keep the heading with the closed handle at WORK_OFFSET (2026-12-22 to
+2026-12-25), and the expert's (`OpenMicrowaveExpert._work_base`: straight ahead, the arm reaches).
+Prints, per rule, the largest and median spread of the lateral drive (working y − start y) inside one
+start × placement cell, the residual of that drive after a linear fit on the handle's lateral place
+relative to the start (what the images show), and the range of the working yaw. A residual of
+centimetres is a drive the demonstrations take for reasons the images do not tell.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 
 
 def main() -> int:
-    from robot_hal.interface import BASE_YAW
+    from robot_hal.interface import BASE_Y, BASE_YAW
     from sim.episode import scenario_world
     from sim.experts import heading, rotation_z
     from sim.tasks.open_microwave import WORK_OFFSET
@@ -39,18 +40,22 @@ def main() -> int:
             w.reset()
             p, r = w.task.handle_frame(0.0)
             h = heading(r)
-            old = np.array([*(p[:2] - rotation_z(h)[:2, :2] @ np.asarray(WORK_OFFSET)), h])
-            new = w.task.make_expert()._work_base(float(w.task.start_pose()[BASE_YAW]))
-        rows.append((a % 3, (a // 3) % 3, p[1], old[1], new[1], old[2], new[2]))
+            q0 = w.task.start_pose()
+            face = np.array([*(p[:2] - rotation_z(h)[:2, :2] @ np.asarray(WORK_OFFSET)), h])
+            keep = np.array([*(p[:2] - np.asarray(WORK_OFFSET)), float(q0[BASE_YAW])])
+            new = w.task.make_expert()._work_base(q0)
+        y0 = float(q0[BASE_Y])
+        rows.append((a % 3, (a // 3) % 3, p[1] - y0, face[1] - y0, keep[1] - y0, new[1] - y0, face[2], keep[2], new[2]))
     rows = np.array(rows)
     fit = np.column_stack([rows[:, 2], np.ones(len(rows))])
-    for name, col in (("face the microwave (before 2026-12-22)", 3), ("keep the heading (the expert)", 4)):
+    for name, col in (("face the microwave (before 2026-12-22)", 3), ("keep the heading, the handle at WORK_OFFSET (2026-12-22 to 12-25)", 4),
+                      ("straight ahead, the arm reaches (the expert)", 5)):
         spreads = [np.ptp(rows[(rows[:, 0] == s) & (rows[:, 1] == q), col]) for s in range(3) for q in range(3)]
         coef, *_ = np.linalg.lstsq(fit, rows[:, col], rcond=None)
         res = rows[:, col] - fit @ coef
-        print(f"{name}: lateral working place spread inside a cell max {max(spreads) * 100:.1f} cm "
+        print(f"{name}: lateral drive spread inside a cell max {max(spreads) * 100:.1f} cm "
               f"(median {np.median(spreads) * 100:.1f}); residual after a fit on the handle's lateral place "
-              f"std {res.std() * 100:.2f} cm, max {np.abs(res).max() * 100:.1f} cm; working yaw range {np.ptp(rows[:, col + 2]):.2f} rad")
+              f"std {res.std() * 100:.2f} cm, max {np.abs(res).max() * 100:.1f} cm; working yaw range {np.ptp(rows[:, col + 3]):.2f} rad")
     return 0
 
 

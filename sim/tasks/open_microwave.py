@@ -20,13 +20,19 @@ hinge pose and the door angle observed when the pull starts; the wrist turns wit
 base backs off, open, retreat along the gripper axis, and hold. Reset with the TCP already at the
 handle (a DAgger takeover after the learner's reach), it opens, centres the bar between the pads
 from where it is, closes and pulls: the expert relabels the learner's grasp and pull, not only its
-approach. The working base pose is planned from the handle's position alone: the robot keeps its heading and stops with the closed handle at a fixed
-place in its frame, so it drives there from any start (lateral offset, start distance). The grasp
-approaches along the robot's heading too, whatever the microwave's yaw (the bar is a vertical cylinder,
-so any horizontal approach closes on it), and only the pull follows the door's arc. Until 2026-12-22 the
-robot turned to face the microwave: its ±0.2 rad yaw jitter, which 32×64 images barely show, moved
-the working base sideways by up to ±11 cm, and the demonstrations' lateral drive was not a function of
-what the cameras see (docs/model.md, "open_microwave: a working pose the images tell").
+approach. The working base pose is straight ahead of the start (the robot keeps its lateral place and
+heading) at a fixed x of the table's frame — where a microwave without jitter would stand its closed
+handle `WORK_OFFSET[0]` ahead — and the arm reaches the handle wherever its jitter, placement and the
+start put it, as take_kettle's and place_coffee's arms do. The grasp approaches along the robot's heading
+too, whatever the microwave's yaw (the bar is a vertical cylinder, so any horizontal approach closes on
+it), and only the pull follows the door's arc. From 2026-12-22 to 2026-12-25 the base drove sideways and
+in depth to put the closed handle at a fixed place in its frame: the learnt base then drove ~75 % of the
+lateral way from ±15 cm starts and stopped ±2–4 cm off in depth, beyond the grasp's tolerance, where
+the learnt arm, reaching from a straight drive, misses sideways by ~1 cm (docs/model.md, "Fifteenth
+session"). Until 2026-12-22 the robot turned to face the microwave: its ±0.2 rad yaw jitter, which 32×64
+images barely show, moved the working base sideways by up to ±11 cm, and the demonstrations' lateral
+drive was not a function of what the cameras see (docs/model.md, "open_microwave: a working pose the
+images tell").
 """
 from __future__ import annotations
 
@@ -84,6 +90,10 @@ class OpenMicrowave(Task):
         robot = self.world.robot
         self._finger_links = (robot.link_index("r_finger_l_link"), robot.link_index("r_finger_r_link"))
         self._scale = float(cfg.size_scale)
+        # the closed handle's x had the microwave no jitter (of its position or yaw): where the expert's base stops
+        handle_p = self._link_frame(self.handle_link)[0]
+        body = rotation_z(yaw).T @ (handle_p - np.asarray(pos))
+        self.nominal_handle_x = float(table.center[0] + NOMINAL_OFFSET[0] + ox + body[0])
 
     def keypoints(self) -> np.ndarray:
         """(1, 3): the centre of the handle bar (it moves with the door), world frame."""
@@ -149,6 +159,8 @@ GRASP_DEPTH = 0.004  # m, TCP this far past the bar's axis toward the door (bar 
 WORK_OFFSET = (0.56, 0.04)  # m, the closed handle's position in the base frame at the working pose (x, y)
 PULL_ANGLE = math.radians(85.0)  # door angle the pull aims for (> OPEN_ANGLE with margin)
 PULL_BASE_SHIFT = (-0.16, -0.06)  # m, base displacement over the pull, in the working base frame (x, y)
+PULL_REACH_Y = -0.08  # m, the handle further right than this in the base frame (y) when the pull starts: the base
+# also moves right by the excess over the pull (the arm alone cannot follow the door's arc from there)
 PULL_SPEED = 0.7  # rad/s peak door rate during the pull
 PREGRASP_OPENING = 0.03  # m per finger before closing on the bar (r = 12 mm): 18 mm clearance a side
 RETREAT = 0.08  # m the TCP backs out of the handle along the gripper axis after releasing
@@ -158,18 +170,18 @@ class ArcPull(PlannedPhase):
     """Pull the grasped handle along the door's arc: the door angle (observed at the phase start) goes to
     `angle` on a min-jerk profile, the TCP follows the handle frame at each angle (the grasp offset
     `grasp()` (4, 4) in the handle frame stays fixed, so the wrist turns with the door), and the base
-    shifts by `base_shift` (x, y in the base frame of the phase start) meanwhile. Slowed down, like
+    shifts by `base_shift(q)` (x, y in the base frame of the phase start q) meanwhile. Slowed down, like
     CartesianMove, until no DoF needs more than 0.9 of its per-period step limit."""
 
     def __init__(self, name: str, task: OpenMicrowave, grasp: Callable[[], np.ndarray], angle: float,
-                 base_shift: tuple[float, float], speed: float = PULL_SPEED) -> None:
+                 base_shift: Callable[[np.ndarray], tuple[float, float]], speed: float = PULL_SPEED) -> None:
         super().__init__(name)
         self.task, self.grasp, self.angle = task, grasp, angle
         self.base_shift, self.speed = base_shift, speed
 
     def plan(self, ctx: ExpertContext, q: np.ndarray) -> np.ndarray:
         a0, grasp = self.task.door_angle(), self.grasp()
-        shift = rotation_z(float(q[BASE_YAW]))[:2, :2] @ np.asarray(self.base_shift)
+        shift = rotation_z(float(q[BASE_YAW]))[:2, :2] @ np.asarray(self.base_shift(q))
         def path_of(n: int) -> tuple[np.ndarray, int]:  # the handle along the door's arc, the base sliding along
             path, cur, failures = np.empty((n, len(q))), np.array(q, dtype=np.float64), 0
             for k, s in enumerate(min_jerk_fractions(n)):
@@ -204,11 +216,20 @@ class OpenMicrowaveExpert(PhaseExpert):
         return [pose(local[:, 0] * depth, local @ np.column_stack([[0.0, 0.0, up], [0.0, -up, 0.0], [1.0, 0.0, 0.0]]))
                 for up in (1.0, -1.0)]
 
-    def _work_base(self, base_yaw: float) -> np.ndarray:
-        """(3,) base (x, y, yaw): the robot's heading `base_yaw` kept, the closed handle at WORK_OFFSET in
-        the base frame — a function of the handle's position, not of the microwave's yaw."""
+    def _work_base(self, q: np.ndarray) -> np.ndarray:
+        """(3,) base (x, y, yaw) of the working pose, from the start q: straight ahead, the start's lateral place
+        and heading kept, to the x at which a microwave without jitter would stand its closed handle
+        WORK_OFFSET[0] ahead — the same for every microwave of the episode's table; the arm reaches the handle
+        wherever its jitter, placement and the start put it (the module docstring)."""
+        return np.array([self.task.nominal_handle_x - WORK_OFFSET[0], float(q[BASE_Y]), float(q[BASE_YAW])])
+
+    def _pull_shift(self, q: np.ndarray) -> tuple[float, float]:
+        """(x, y) [m] the base moves over the pull, in the base frame of q (the pull's start): PULL_BASE_SHIFT,
+        and sideways as far as the handle stands right of PULL_REACH_Y — zero for most episodes, growing
+        continuously with the handle's place where the arm's reach would end before the door's arc does."""
         p, _ = self.task.handle_frame(0.0)
-        return np.array([*(p[:2] - rotation_z(base_yaw)[:2, :2] @ np.asarray(WORK_OFFSET)), base_yaw])
+        local = rotation_z(float(q[BASE_YAW]))[:2, :2].T @ (p[:2] - q[BASE_X:BASE_Y + 1])
+        return PULL_BASE_SHIFT[0], PULL_BASE_SHIFT[1] + min(0.0, float(local[1]) - PULL_REACH_Y)
 
     def phases(self) -> list:
         task = self.task
@@ -228,7 +249,7 @@ class OpenMicrowaveExpert(PhaseExpert):
             return sol, ok
 
         def drive(ctx, q):
-            sol, ok = first_reached(ctx, q, with_base(q, self._work_base(float(q[BASE_YAW]))), PREGRASP_BACK * task._scale)
+            sol, ok = first_reached(ctx, q, with_base(q, self._work_base(q)), PREGRASP_BACK * task._scale)
             ctx.ik_failures += 0 if ok else 1
             return with_fingers(sol, PREGRASP_OPENING * task._scale)
 
@@ -246,7 +267,7 @@ class OpenMicrowaveExpert(PhaseExpert):
             *reach,
             GripperMove("close", 0.0, speed=0.9),
             Hold("squeeze", 2),
-            ArcPull("pull", task, lambda: plan["grasp"], PULL_ANGLE, PULL_BASE_SHIFT),
+            ArcPull("pull", task, lambda: plan["grasp"], PULL_ANGLE, self._pull_shift),
             GripperMove("release", PREGRASP_OPENING * task._scale, speed=0.9),
             CartesianMove("retreat", lambda ctx, q: ctx.tcp_pose(q) @ pose([0.0, 0.0, -RETREAT]), speed=0.2),
             Hold("rest", 1),

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_hal.interface import BASE_YAW
+from robot_hal.interface import BASE_Y, BASE_YAW
 from sim.experts import pose, with_base, with_fingers
 from sim.tasks import TaskConfig
 from sim.tasks.open_microwave import OpenMicrowave
@@ -35,7 +35,7 @@ def _robot_at_handle(world: World, opening: float) -> None:
     task = world.task
     expert = task.make_expert()
     yaw = float(task.start_pose()[BASE_YAW])
-    q = with_base(task.start_pose(), expert._work_base(yaw))
+    q = with_base(task.start_pose(), expert._work_base(task.start_pose()))
     p, r = task.handle_frame()
     sol, ok = expert.ctx.ik(pose(p, r) @ expert._grasp_options(yaw)[0], q)
     assert ok
@@ -111,38 +111,28 @@ def test_yaw_and_position_are_randomized_from_the_seed():
         np.testing.assert_allclose(r, np.eye(3), atol=1e-9)  # no yaw jitter: the door faces the robot
 
 
-def test_working_pose_and_approach_follow_the_handle_not_the_microwave_yaw():
-    """The expert's drive is a function of what the cameras see: two microwaves whose handles stand at the
-    same place but whose yaws differ by the whole ±0.2 rad jitter give the same working base pose and the
-    same approach direction (the bar is a vertical cylinder); the handle's place moves the base one for one."""
-    worlds = {}
-    for yaw in (-0.2, 0.2):
-        w = World(WorldConfig(task="open_microwave", seed=0, render=False,
-                              task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0)))
-        w.reset()
-        task = w.task
-        p, _ = task.handle_frame(0.0)
-        pos, _ = task.client.getBasePositionAndOrientation(task.body_id)
-        task.client.resetBasePositionAndOrientation(task.body_id, pos, task.client.getQuaternionFromEuler([0, 0, yaw]))
-        moved, _ = task.handle_frame(0.0)  # turning about the footprint moves the handle: put it back in place
-        task.client.resetBasePositionAndOrientation(task.body_id, np.array(pos) + p - moved,
-                                                    task.client.getQuaternionFromEuler([0, 0, yaw]))
-        worlds[yaw] = w
-    bases, approaches = [], []
-    for yaw, w in worlds.items():
-        expert, p_r = w.task.make_expert(), w.task.handle_frame()
-        base = expert._work_base(0.0)
-        grasp = pose(*p_r) @ expert._grasp_options(0.0)[0]
-        bases.append(base)
-        approaches.append(grasp[:3, 2])
-        assert base[2] == 0.0  # the robot keeps its heading
-        np.testing.assert_allclose(grasp[:3, 2], [1.0, 0.0, 0.0], atol=1e-9)  # along the heading, into the door
-        w.close()
-    np.testing.assert_allclose(bases[0], bases[1], atol=1e-9)
-    with World(WorldConfig(task="open_microwave", seed=0, render=False,
-                           task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0, object_offset=(0.0, 0.05)))) as w:
-        shifted = w.task.make_expert()._work_base(0.0)
-    np.testing.assert_allclose(shifted[:2] - bases[0][:2], [0.0, 0.05], atol=1e-6)
+def test_the_working_pose_is_straight_ahead_whatever_the_microwave_and_the_approach_along_the_heading():
+    """The expert's base drives straight ahead: its working pose keeps the start's lateral place and heading
+    and stops at one x of the table's frame for every microwave — whatever its position jitter, yaw or
+    lateral placement (the arm reaches the handle) — and a start further sideways moves it one for one; the
+    grasp approaches along the heading into the door whatever the microwave's yaw (the bar is a vertical
+    cylinder)."""
+    bases = []
+    for seed, cfg in ((0, TaskConfig(position_jitter=0.0, yaw_jitter=0.0)), (1, TaskConfig(position_jitter=0.03, yaw_jitter=0.2)),
+                      (2, TaskConfig(position_jitter=0.03, yaw_jitter=0.2, object_offset=(0.0, 0.05)))):
+        with World(WorldConfig(task="open_microwave", seed=seed, render=False, task_config=cfg)) as w:
+            w.reset()
+            expert, q0 = w.task.make_expert(), w.task.start_pose()
+            bases.append(expert._work_base(q0))
+            grasp = pose(*w.task.handle_frame()) @ expert._grasp_options(float(q0[BASE_YAW]))[0]
+            np.testing.assert_allclose(grasp[:3, 2], [1.0, 0.0, 0.0], atol=1e-9)  # along the heading, into the door
+    for base in bases:
+        np.testing.assert_allclose(base, bases[0], atol=1e-6)
+    assert bases[0][1] == 0.0 and bases[0][2] == 0.0  # the start's lateral place and heading kept
+    assert 0.3 < bases[0][0] + TaskConfig().start_distance < 0.7  # a drive of about the start distance
+    with World(WorldConfig(task="open_microwave", seed=0, render=False, task_config=TaskConfig(lateral_offset=0.15))) as w:
+        moved = w.task.make_expert()._work_base(w.task.start_pose())
+    np.testing.assert_allclose(moved - bases[0], [0.0, 0.15, 0.0], atol=1e-6)
 
 
 def test_an_expert_reset_at_the_handle_regrasps_and_pulls_the_door_open():
@@ -163,3 +153,24 @@ def test_an_expert_reset_at_the_handle_regrasps_and_pulls_the_door_open():
         ep = run_task_episode(w, taker, 150, on_step=lambda t, *a: phases.append(taker.expert.phase))
         assert phases[k] == "open" and "drive" not in phases[k:] and "pull" in phases[k:]
         assert ep.flags[-1].all()  # inserted and pulled past 60 degrees
+
+
+def test_the_pull_moves_the_base_sideways_only_for_a_handle_beyond_the_arms_reach():
+    """The base backs off by PULL_BASE_SHIFT over the pull; for a handle further right than PULL_REACH_Y in
+    the base frame it also moves right by the excess, continuously in the handle's place."""
+    from sim.tasks.open_microwave import PULL_BASE_SHIFT, PULL_REACH_Y
+
+    with World(WorldConfig(task="open_microwave", seed=0, render=False,
+                           task_config=TaskConfig(position_jitter=0.0, yaw_jitter=0.0))) as w:
+        w.reset()
+        expert = w.task.make_expert()
+        q = with_base(w.task.start_pose(), expert._work_base(w.task.start_pose()))
+        p, _ = w.task.handle_frame(0.0)
+        near = q.copy()
+        near[BASE_Y] = p[1] - PULL_REACH_Y - 0.05  # the handle 5 cm inside the reach
+        assert expert._pull_shift(near) == pytest.approx(PULL_BASE_SHIFT)
+        for beyond in (0.01, 0.07):
+            far = q.copy()
+            far[BASE_Y] = p[1] - PULL_REACH_Y + beyond  # the handle `beyond` m right of the reach
+            x, y = expert._pull_shift(far)
+            assert x == pytest.approx(PULL_BASE_SHIFT[0]) and y == pytest.approx(PULL_BASE_SHIFT[1] - beyond)
