@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How far off may open_microwave's reach be? The expert's grasp and pull against a displaced plan.
 
-    .venv/bin/python scripts/om_grasp_tolerance.py --axis depth --errors -0.03,-0.02,0,0.02,0.03,0.04 --seeds 4
+    .venv/bin/python scripts/om_grasp_tolerance.py --axis depth --errors=-0.03,-0.02,0,0.02,0.03,0.04 --seeds 4
 
 For each error e the expert plans its whole episode (drive, approach, grasp, pull about the hinge) for a
 microwave displaced by e from where it really is — as a policy that does not read that displacement acts
@@ -80,7 +80,8 @@ def main() -> int:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--axis", choices=("depth", "lateral"), default="depth")
-    ap.add_argument("--errors", default="-0.03,-0.02,-0.01,0,0.01,0.02,0.03,0.04", help="metres, comma-separated")
+    ap.add_argument("--errors", default="-0.03,-0.02,-0.01,0,0.01,0.02,0.03,0.04",
+                    help="metres, comma-separated; a list that starts with a minus as --errors=-0.02,0")
     ap.add_argument("--seeds", type=int, default=4, help="episodes per error (world seeds 0..N-1)")
     ap.add_argument("--grasp-depth", type=float, default=om.GRASP_DEPTH, help=f"m (the expert's {om.GRASP_DEPTH})")
     ap.add_argument("--opening", type=float, default=om.PREGRASP_OPENING, help=f"m per finger (the expert's {om.PREGRASP_OPENING})")
