@@ -67,8 +67,8 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
     """configs/train_cpu_look.toml is what every shipped MSARNN checkpoint was trained
     with (the ablations with their --variant), or its float32 twin configs/study/look_fp32.toml (the
     take_kettle ablations of 2026-12-22, on an AVX2-only CPU), or that twin trained towards the commands
-    (configs/study/command_fp32.toml, retrieve_clothing's msa since 2026-12-24); it must stay equal to what their
-    checkpoint.json recorded. The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
+    (configs/study/command_fp32.toml, retrieve_clothing's msa since 2026-12-24, open_microwave's since 2026-12-25);
+    it must stay equal to what their checkpoint.json recorded, but for the run's seed. The baselines (act, act_ap, dp) have their own recipes (msarnn.baselines.config)."""
     import json
     from pathlib import Path
 
@@ -88,7 +88,8 @@ def test_the_look_config_reproduces_the_shipped_checkpoints_training_config():
             if meta["step"] <= recorded["optim"]["steps"]:  # a stage-1 checkpoint: no stage 2 was part of it
                 resolved.pop("stage2"), recorded.pop("stage2", None)
             # bookkeeping that a resume may change and that does not change the model (msarnn.train.RESUMABLE_CHANGES)
-            for dotted in RESUMABLE_CHANGES - {"optim.steps", "stage2.steps"}:
+            # and the run's seed: a draw of the recipe, recorded on the model card (open_microwave's msa is seed 1)
+            for dotted in (RESUMABLE_CHANGES - {"optim.steps", "stage2.steps"}) | {"run.seed"}:
                 sec, key = dotted.split(".")
                 for cfg in (resolved, recorded):
                     cfg.get(sec, {}).pop(key, None)
