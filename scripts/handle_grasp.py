@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from studies.traced_eval import closing_step, median_range  # noqa: E402
+from studies.traced_eval import closing_step, median_range, trace_motor  # noqa: E402
 
 
 def in_bar_frame(tcp_world: np.ndarray, bar_p: np.ndarray, bar_r: np.ndarray) -> np.ndarray:
@@ -59,7 +59,10 @@ def main() -> None:
     kin = ArmKinematics()
     rows = []
     for r in records:
-        motor = np.load(r["trace"])["motor"]
+        try:
+            motor = trace_motor(r)
+        except TracedEvalError as e:
+            sys.exit(f"handle_grasp: {e}")
         k = closing_step(motor, args.open, args.closed)
         stages = r.get("stages", {})
         row = {"episode": r["episode"], "success": bool(r["success"]), "insert": bool(stages.get("insert")),

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from studies.traced_eval import closing_step, median_range  # noqa: E402
+from studies.traced_eval import closing_step, median_range, trace_motor  # noqa: E402
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -58,7 +58,10 @@ def main() -> None:
 
     rows = []
     for r in records:
-        motor = np.load(r["trace"])["motor"]
+        try:
+            motor = trace_motor(r)
+        except TracedEvalError as e:
+            sys.exit(f"pinch_height: {e}")
         k = closing_step(motor, rc.GRIP_OPEN_OPENING, rc.GRIP_CLOSED_OPENING)
         row = {"episode": r["episode"], "success": bool(r["success"]), "grasp": bool(r["stages"].get("grasp")),
                "closing_step": k}

@@ -31,7 +31,14 @@ def traced_episodes(run: Path, scenario_path: Path, task: str | None = None) -> 
         raise TracedEvalError(str(e)) from None
     if task is not None and scenario.task != task:
         raise TracedEvalError(f"{scenario_path}: a {scenario.task} scenario; this measures {task}")
-    records = [json.loads(line) for line in index.read_text().splitlines() if line.strip()]
+    records = []
+    for n, line in enumerate(index.read_text().splitlines(), start=1):
+        if line.strip():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise TracedEvalError(f"{index}: line {n} is not a JSON record ({e.msg}; a run killed while writing? "
+                                      "re-run `msarnn eval --resume` into it)") from None
     if not records:
         raise TracedEvalError(f"{index}: no episodes")
     if any(r.get("task") != scenario.task for r in records):
@@ -68,3 +75,17 @@ def median_range(values: list[float], signed: bool = False) -> str:
         return "–"
     f = "+.1f" if signed else ".1f"
     return f"{np.median(values):{f}} ({min(values):{f}}…{max(values):{f}})"
+
+
+def trace_motor(record: dict):
+    """(T, D) the observed motor states of one traced episode's record; a TracedEvalError naming the trace
+    file when it is missing or unreadable (e.g. truncated)."""
+    import zipfile
+
+    import numpy as np
+
+    try:
+        with np.load(record["trace"]) as z:
+            return np.asarray(z["motor"])
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise TracedEvalError(f"{record['trace']}: not a readable trace with 'motor' ({type(e).__name__}: {e})") from None

@@ -31,6 +31,14 @@ def test_bad_input_is_one_line(tmp_path):
     (tmp_path / "episodes.jsonl").write_text(json.dumps({"task": "take_kettle", "episode": 0}) + "\n")
     r = run_script("handle_grasp", "--run", tmp_path, "--scenario", ROOT / "scenarios" / "take_kettle" / "validation.toml")
     assert r.returncode != 0 and "a take_kettle scenario; this measures open_microwave" in r.stderr
+    (tmp_path / "episodes.jsonl").write_text('{"task": "open_microwave", "epis')  # a run killed while writing
+    r = run_script("handle_grasp", "--run", tmp_path, "--scenario", str(OM))
+    assert r.returncode != 0 and "line 1 is not a JSON record" in r.stderr and "Traceback" not in r.stderr
+    (tmp_path / "t.npz").write_bytes(b"PK\x03\x04 truncated")
+    (tmp_path / "episodes.jsonl").write_text(json.dumps({"task": "open_microwave", "episode": 0, "success": False,
+                                                          "trace": str(tmp_path / "t.npz")}) + "\n")
+    r = run_script("handle_grasp", "--run", tmp_path, "--scenario", str(OM))
+    assert r.returncode != 0 and "t.npz: not a readable trace" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_the_expert_closes_just_past_the_bars_axis(tmp_path):
