@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 
 class TracedEvalError(ValueError):
@@ -56,8 +59,6 @@ FINGER = 7  # motor index of the left finger's opening [m] (robot_hal.interface.
 def closing_step(motor, open_above: float, closed_below: float) -> int | None:
     """motor (T, D) observed → the first step whose finger opening is below `closed_below` after one above
     `open_above` (a gripper that closes after having been open), or None when it never does."""
-    import numpy as np
-
     armed = False
     for t, opening in enumerate(np.asarray(motor)[:, FINGER]):
         if opening > open_above:
@@ -69,8 +70,6 @@ def closing_step(motor, open_above: float, closed_below: float) -> int | None:
 
 def median_range(values: list[float], signed: bool = False) -> str:
     """'median (min…max)' at one decimal ('+' signs when `signed`), '–' for no values."""
-    import numpy as np
-
     if not values:
         return "–"
     f = "+.1f" if signed else ".1f"
@@ -80,10 +79,6 @@ def median_range(values: list[float], signed: bool = False) -> str:
 def trace_motor(record: dict):
     """(T, D) the observed motor states of one traced episode's record; a TracedEvalError naming the trace
     file when it is missing or unreadable (e.g. truncated)."""
-    import zipfile
-
-    import numpy as np
-
     try:
         with np.load(record["trace"]) as z:
             return np.asarray(z["motor"])
