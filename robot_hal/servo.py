@@ -14,8 +14,10 @@ each DoF (rad or m; per s, s², s³). One `step` advances 1/servo_rate_hz second
 Planning (ruckig, position interface):
   * target position = the new target; target velocity = the feed-forward finite difference
     (target - previous target) / control_period, clipped to ±max_velocity and reduced near a joint
-    limit so that coasting one more period and braking would stay inside [lower, upper]; zero for
-    the first target after `reset` or after a watchdog stop. Target acceleration = 0.
+    limit so that coasting one more period and braking would stay inside [lower, upper], and to
+    the speed a jerk-limited speed-up from the current speed reaches within the distance to the
+    target (`ramp_distance`) — a faster one makes ruckig back away to gain run-up; zero for the
+    first target after `reset` or after a watchdog stop. Target acceleration = 0.
   * minimum_duration = control_period with DurationDiscretization.Discrete: a target is reached
     in about one control period (later when the velocity/acceleration/jerk limits need longer).
   * The DoF are planned in independent, internally time-synchronized groups (SYNC_GROUPS: arm
@@ -226,6 +228,7 @@ class RuckigServo:
             # grace) plus a jerk-limited brake ends inside the range.
             vel = np.minimum(vel, self._safe_speed(self._upper - tgt))
             vel = np.maximum(vel, -self._safe_speed(tgt - self._lower))
+            vel = self._reachable(tgt, vel)
         for g in self._groups:
             if self._hold is not None or g.stopping:
                 g.position_mode()
@@ -303,6 +306,42 @@ class RuckigServo:
         self._hold = pos.copy()
         self.stopped = True
 
+    def _current(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity) (D,) of the servo's state now: the held pose at rest, else the plan's."""
+        if self._hold is not None:
+            return self._hold.copy(), self._zeros.copy()
+        pos, vel = np.empty(self.dofs), np.empty(self.dofs)
+        for g in self._groups:
+            pos[g.sl] = g.inp.current_position
+            vel[g.sl] = g.inp.current_velocity
+        return pos, vel
+
+    def _reachable(self, tgt: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """`vel` (D,) with each DoF's feed-forward speed lowered to what a jerk-limited speed-up from the
+        current speed reaches within the distance to `tgt` (see `ramp_distance`). A faster target
+        velocity cannot be met moving forwards: ruckig would back away from the target to gain run-up
+        (measured: a base told 0.3 m/s towards a target 1.5 cm ahead from rest first reversed 1.5 cm)."""
+        pos, cur = self._current()
+        d = tgt - pos
+        sign = np.sign(d)
+        want = vel * sign  # the speed asked for in the direction of the target (> 0: towards it)
+        v0 = np.maximum(cur * sign, 0.0)  # moving away is counted as at rest: conservative
+        a, j = self._amax, self._jmax
+        dist = np.abs(d)
+        over = (want > v0) & (ramp_distance(v0, want, a, j) > dist)
+        if not over.any():
+            return vel
+        lo, hi = v0[over].copy(), want[over].copy()
+        ao, jo, do, vo = a[over], j[over], dist[over], v0[over]
+        for _ in range(48):  # bisection: ramp_distance is increasing in the final speed
+            mid = 0.5 * (lo + hi)
+            fits = ramp_distance(vo, mid, ao, jo) <= do
+            lo = np.where(fits, mid, lo)
+            hi = np.where(fits, hi, mid)
+        out = vel.copy()
+        out[over] = lo * sign[over]
+        return out
+
     def _safe_speed(self, distance: np.ndarray) -> np.ndarray:
         """Largest speed v with v*T + brake(v) <= distance, brake(v) = v²/(2a) + v·a/(2j) (>= the
         exact jerk-limited braking distance from (v, 0) for every v)."""
@@ -335,6 +374,16 @@ class RuckigServo:
             f"(group {names}; current position {np.round(inp.current_position, 6).tolist()}, "
             f"target position {np.round(inp.target_position, 6).tolist()})"
         )
+
+
+def ramp_distance(v0: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Distance covered speeding up from v0 to v >= v0 >= 0 as fast as acceleration a and jerk j
+    allow, starting and ending at zero acceleration (elementwise, exact): the acceleration ramps
+    up and down in a triangle when v - v0 < a²/j, else a trapezoid capped at a."""
+    dv = np.maximum(v - v0, 0.0)
+    trapezoid = dv >= a * a / j
+    t = np.where(trapezoid, dv / a + a / j, 2.0 * np.sqrt(dv / j))  # symmetric profile: mean speed (v0+v)/2
+    return 0.5 * (v0 + v) * t
 
 
 def _validate_limits(servo: RuckigServo) -> None:

@@ -122,6 +122,51 @@ def test_feed_forward_velocity_of_consecutive_targets():
     np.testing.assert_allclose(sps[-1].velocity, step / PERIOD, rtol=1e-6, atol=1e-9)
 
 
+@pytest.mark.parametrize("fraction", [0.5, 1.0])
+def test_a_fast_start_from_rest_never_backs_away_from_its_targets(fraction):
+    """A base told to ramp at half / full speed straight from rest (the reset's own target first, as
+    a driver sends it): the feed-forward speed is capped at what the jerk limit reaches within the
+    distance, so every setpoint moves towards the targets (before the cap ruckig first reversed
+    1.5 / 5 cm to gain run-up with the URDF's base limits), and it settles onto the ramp."""
+    servo = make_servo()
+    step = fraction * limits_from_spec(SPEC, PERIOD).max_step[9]
+    servo.set_target(TEST_HOME)
+    sps = run(servo, servo.ticks_per_period)
+    lag = []
+    for k in range(1, 41):
+        target = TEST_HOME.copy()
+        target[9] += k * step
+        servo.set_target(target)
+        sps += run(servo, servo.ticks_per_period)
+        lag.append(target[9] - sps[-1].position[9])
+    x = np.array([s.position[9] for s in sps])
+    v = np.array([s.velocity[9] for s in sps])
+    assert np.all(np.diff(x) >= -1e-12) and np.all(v >= -1e-9)
+    # then it follows the ramp at the ramp's speed, a constant distance behind
+    assert v[-1] == pytest.approx(step / PERIOD, rel=1e-3)
+    assert np.ptp(lag[-10:]) < 1e-4 and 0.0 <= lag[-1] < 4 * step
+    assert np.all(np.abs(v) <= SPEC.max_velocity[9] + 1e-9)
+
+
+def test_ramp_distance_is_ruckigs_time_optimal_speed_up():
+    """The closed form against ruckig's own velocity-interface plan, triangle and trapezoid profiles."""
+    import ruckig
+
+    from robot_hal.servo import ramp_distance
+
+    a, j = 2.0, 10.0
+    for v0, v in ((0.0, 0.1), (0.0, 1.5), (0.3, 0.35), (0.2, 1.2)):
+        otg, inp, traj = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
+        inp.control_interface = ruckig.ControlInterface.Velocity
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v0], [0.0]
+        inp.target_velocity, inp.target_acceleration = [v], [0.0]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0], [a], [j]
+        otg.calculate(inp, traj)
+        expected = traj.at_time(traj.duration)[0][0]
+        got = float(ramp_distance(np.array(v0), np.array(v), np.array(a), np.array(j)))
+        assert got == pytest.approx(expected, rel=1e-9)
+
+
 def test_tracks_a_slow_sine_closely():
     servo = make_servo()
     amp = 0.1
