@@ -83,8 +83,11 @@ def collect_command(task: str, n_eps: int, data_dir: str) -> str:
     return " ".join(parts)
 
 
-def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, name: str | None = None) -> None:
-    """checkpoints/<task>/<variant>/ with a baseline model card (size, reductions, budget, validation)."""
+def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, name: str | None = None,
+                  ref: tuple[float, str] = (MSA_REFERENCE_MIN, "`runs/tk-scale216`")) -> None:
+    """checkpoints/<task>/<variant>/ with a baseline model card (size, reductions, budget, validation);
+    `ref`: (minutes, where from) of the MSARNN recipe its compute is compared with."""
+    ref_min, ref_label = ref
     from safetensors import safe_open
 
     variant, task = meta["model"]["variant"], meta.get("task") or (meta.get("data") or {}).get("task")
@@ -128,8 +131,8 @@ def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, na
 - **Training budget**: {o.get('steps')} steps of batch {o.get('batch_size')} (one time step each: its images, motor state and target chunk),
   {wall:.1f} min wall time on one thread of the 2-core CPU, shared with other jobs (median {sorted(sec)[len(sec) // 2] if sec else float('nan'):.2f} s/step).
   Against MSARNN's shipped recipe (1,000 optimizer steps of batch 4 × 50-step windows): {o.get('steps')} optimizer
-  steps here; compute {wall:.1f} min against {MSA_REFERENCE_MIN:g} min for MSARNN's recipe under the same load
-  (ratio {wall / MSA_REFERENCE_MIN:.2f}; `runs/tk-scale216`, trained beside these baselines; docs/results.md, "Baselines").
+  steps here; compute {wall:.1f} min against {ref_min:.1f} min for MSARNN's recipe
+  (ratio {wall / ref_min:.2f}; {ref_label}).
 - **Final validation** (fixed validation samples): {vals or 'n/a'}.
 - **Reproduce**: `{command}`
 
@@ -152,6 +155,17 @@ def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, na
     print(f"shipped {src} -> {dst}")
 
 
+def run_wall_s(run: Path) -> float:
+    """Wall seconds of an MSARNN run: the sum of its stages' (stages.json: each stage's own clock, losses.csv
+    restarts it), else the last training row of losses.csv."""
+    stages_json = run / "stages.json"
+    if stages_json.is_file():
+        stages = json.loads(stages_json.read_text())
+        return sum(float(st.get("wall_s_this_session", 0.0)) + float(st.get("cache_s", 0.0)) for st in stages.values())
+    train = [r for r in csv.DictReader(open(run / "losses.csv")) if r["split"] == "train"]
+    return float(train[-1]["elapsed_s"]) if train else float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run")
@@ -160,8 +174,13 @@ def main() -> None:
     ap.add_argument("--name", default=None,
                     help="folder name under checkpoints/<task>/ (default: the variant, e.g. msa; "
                          "msa_distance for a documented option beside the default)")
+    ap.add_argument("--msa-run", default=None,
+                    help="baselines: the MSARNN run whose whole recipe's wall time the card compares with "
+                         f"(default: runs/tk-scale216's {MSA_REFERENCE_MIN:g} min, trained beside the first baselines)")
     args = ap.parse_args()
     run = Path(args.run)
+    if args.msa_run is not None and not ((Path(args.msa_run) / "stages.json").is_file() or (Path(args.msa_run) / "losses.csv").is_file()):
+        raise SystemExit(f"--msa-run {args.msa_run}: not an MSARNN run folder (no stages.json or losses.csv)")
     ckpts = sorted((run / "checkpoints").glob("step_*"))
     if not ckpts:
         raise SystemExit(f"{run}: no checkpoints")
@@ -169,7 +188,11 @@ def main() -> None:
     meta = json.loads((src / "checkpoint.json").read_text())
     variant = meta["model"]["variant"]
     if variant in BASELINES:
-        return ship_baseline(run, src, meta, args.command, args.notes, args.name)
+        if args.msa_run is None:
+            ref = (MSA_REFERENCE_MIN, '`runs/tk-scale216`, trained beside the first baselines under the same load; docs/results.md, "Baselines"')
+        else:
+            ref = (run_wall_s(Path(args.msa_run)) / 60, f"`{args.msa_run}`, the MSARNN run these baselines are compared with")
+        return ship_baseline(run, src, meta, args.command, args.notes, args.name, ref)
     task = meta.get("task") or (meta.get("data") or {}).get("task") or run.name.split("-")[0]  # runs: <task>-<variant>
     meta["task"] = task  # runs from before checkpoints recorded it
     dst = ROOT / "checkpoints" / task / (args.name or variant)
@@ -181,11 +204,7 @@ def main() -> None:
     rows = list(csv.DictReader(open(run / "losses.csv")))
     val = [r for r in rows if r["split"] == "val"]
     train = [r for r in rows if r["split"] == "train"]
-    wall = float(train[-1]["elapsed_s"]) if train else float("nan")
-    stages_json = run / "stages.json"  # a staged run: each stage's own wall time (losses.csv restarts its clock)
-    if stages_json.is_file():
-        stages = json.loads(stages_json.read_text())
-        wall = sum(float(st.get("wall_s_this_session", 0.0)) + float(st.get("cache_s", 0.0)) for st in stages.values())
+    wall = run_wall_s(run)
     config = (run / "config.toml").read_text()
     aug = (meta.get("train_config") or {}).get("data") or {}
     optim = (meta.get("train_config") or {}).get("optim") or {}

@@ -22,3 +22,16 @@ def test_a_damaged_collect_json_stops_with_its_path(tmp_path):
     (tmp_path / "collect.json").write_text('{"seed": 0, "tempo"')
     with pytest.raises(SystemExit, match="collect.json: not a readable collect.json"):
         load_script("ship_checkpoint").collect_command("take_kettle", 54, str(tmp_path))
+
+
+def test_run_wall_s_sums_a_staged_runs_stages_and_falls_back_to_losses_csv(tmp_path):
+    mod = load_script("ship_checkpoint")
+    staged = tmp_path / "staged"
+    staged.mkdir()
+    (staged / "stages.json").write_text(json.dumps({
+        "stage1": {"wall_s_this_session": 800.0}, "stage2": {"wall_s_this_session": 200.0, "cache_s": 25.0}}))
+    assert mod.run_wall_s(staged) == 1025.0
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "losses.csv").write_text("step,split,elapsed_s\n10,train,30.5\n10,val,31.0\n20,train,61.0\n")
+    assert mod.run_wall_s(plain) == 61.0
