@@ -27,6 +27,8 @@ from sim.tasks import TASK_REGISTRY, TableFrame, TaskConfig
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 OBJECT_DIR = URDF_DIR / "objects"
 SERVO_RATE_HZ = 240.0
+#: the robot's links that must never touch the table or the task's objects (World.body_contact)
+BODY_LINKS = ("base_link", "wheel_1", "wheel_2", "wheel_3", "torso_link", "head_link", "zed_camera")
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,7 @@ class World:
         c.setTimeStep(1.0 / SERVO_RATE_HZ)
         c.setPhysicsEngineParameter(numSolverIterations=60, deterministicOverlappingPairs=1)
         self.floor_id = self._make_floor()
+        self._body_links: set[int] | None = None
         self.table = TableFrame()
         self.table_id = c.loadURDF(
             str(OBJECT_DIR / "table.urdf"),
@@ -117,6 +120,19 @@ class World:
             r = 0.5 * float(np.hypot(hi[0] - lo[0], hi[1] - lo[1]))
             out.append((0.5 * (lo[0] + hi[0]) - cx, 0.5 * (lo[1] + hi[1]) - cy, r))
         return out
+
+    def body_contact(self) -> bool:
+        """Whether a link of the robot's body (BODY_LINKS: chassis, wheels, torso, head — not the arms,
+        which touch what they manipulate) touches the table or a task object, in the contacts of the
+        last physics step. A policy that drives into the furniture would damage a real robot."""
+        c, robot = self.client, self.robot
+        if self._body_links is None:
+            self._body_links = {robot.link_index(n) for n in BODY_LINKS}
+        for other in (self.table_id, *self.task_body_ids):
+            for pt in c.getContactPoints(bodyA=robot.body_id, bodyB=other):
+                if pt[3] in self._body_links:  # linkIndexA
+                    return True
+        return False
 
     def reset(self) -> Observation:
         """Put the robot at the task's start pose; returns the first observation."""

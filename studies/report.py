@@ -139,7 +139,7 @@ def _check_record(rec: Any, where: str, required: tuple[str, ...] = REQUIRED_FIE
             raise ReportError(f"{where}: field {k!r}: expected a string or null, got {rec[k]!r}")
     if rec.get("success") is not None and not isinstance(rec["success"], bool):
         raise ReportError(f"{where}: field 'success': expected true/false, got {rec['success']!r}")
-    for k in ("refused", "clipped"):
+    for k in ("refused", "clipped", "body_contact_steps"):
         v = rec.get(k)
         ok = v is None or isinstance(v, bool) or (isinstance(v, int) and 0 <= v < 2**63) or isinstance(v, list)
         if not ok:
@@ -193,6 +193,7 @@ class Row:
     latency_std_ms: float | None = None
     refused: int = 0                   # total refused commands
     clipped: int = 0                   # total clipped commands
+    body_contact_episodes: int | None = None  # episodes whose robot body touched the furniture (None: not recorded)
     duration_mean_s: float | None = None
     by_start: dict[str, list[int]] = field(default_factory=dict)  # start_kind -> [k, n] of the final stage
     fingerprints: dict[str, list[str]] = field(default_factory=dict)  # "policy" / "study" -> the distinct ones
@@ -279,6 +280,8 @@ def summarize(records: Iterable[dict[str, Any]], confidence: float = 0.99) -> li
                         stages=stages, movement_mean_m=mm, movement_std_m=ms, latency_mean_ms=lm,
                         latency_std_ms=ls, refused=sum(_count(r.get("refused")) for r in recs),
                         clipped=sum(_count(r.get("clipped")) for r in recs), duration_mean_s=dm,
+                        body_contact_episodes=(sum(bool(r["body_contact_steps"]) for r in recs)
+                                               if any(r.get("body_contact_steps") is not None for r in recs) else None),
                         by_start=by_start, fingerprints=fps))
     return rows
 
@@ -307,7 +310,8 @@ def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: f
     out = [f"# {title}", "",
            f"Success: k/n episodes whose final stage flag is true, with the Wilson {ci}. Movement: path length "
            "the robot base travelled (cm, mean ± std over episodes). Latency: policy forward pass (ms, "
-           "mean ± std over passes).", ""]
+           "mean ± std over passes). Body contact: episodes in which the robot's chassis, torso or head touched the "
+           "table or a task object (twin-only; – where not recorded).", ""]
     policies = list(dict.fromkeys(r.policy for r in rows))
     cells = {(r.task, r.condition, r.policy): r for r in rows}
     pairs = list(dict.fromkeys((r.task, r.condition) for r in rows))
@@ -324,14 +328,14 @@ def to_markdown(rows: list[Row], title: str = "Evaluation report", confidence: f
                 "Bars: success per stage (a tick at 0 marks 0%); whiskers: the Wilson interval; white diamonds: "
                 "the paper's rate for that cell and stage (Tables II and III), where it gives one."]
     out += ["", "## Per stage, movement and latency", "",
-            "| Task | Condition | Policy | Stages (k/n) | Success (k/n, " + ci + ") | Movement (cm) | Latency (ms) | Refused | Clipped | Start kinds (k/n) |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "| Task | Condition | Policy | Stages (k/n) | Success (k/n, " + ci + ") | Movement (cm) | Latency (ms) | Refused | Clipped | Body contact (episodes) | Start kinds (k/n) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         stages = " · ".join(f"{s.name} {s.k}/{s.n}" for s in r.stages)
         starts = " · ".join(f"{k} {v[0]}/{v[1]}" for k, v in r.by_start.items()) or "–"
         out.append(f"| {r.task} | {r.label} | {r.policy} | {stages} | {_cell(r.final)} | "
                    f"{_pm(r.movement_mean_m, r.movement_std_m, 100.0)} | {_pm(r.latency_mean_ms, r.latency_std_ms)} | "
-                   f"{r.refused} | {r.clipped} | {starts} |")
+                   f"{r.refused} | {r.clipped} | {'–' if r.body_contact_episodes is None else r.body_contact_episodes} | {starts} |")
     out += ["", "## Fingerprints", "",
             "What produced each row's records (studies.provenance): the policy (checkpoint content hash, or the "
             "expert and the project version) and the study file. More than one in a cell means the row mixes runs.", "",

@@ -124,15 +124,19 @@ def run_scenario_episode(spec: EpisodeSpec, policy_ref, policy_name: str | None 
     return episode_record(spec, str(policy_ref), policy_name, ep.stages(), ep.success, ep.log, tcp_path[0],
                           time.perf_counter() - t0, video=str(video_path) if video_path is not None and frames else None,
                           trace=str(trace_path) if trace_path is not None else None,
-                          closest_keypoint_m=closest[0] if np.isfinite(closest[0]) else None)
+                          closest_keypoint_m=closest[0] if np.isfinite(closest[0]) else None,
+                          body_contact_steps=ep.body_contact_steps)
 
 
 def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, stages: dict[str, bool], success: bool,
                    log, tcp_distance_m: float, duration_s: float, video: str | None = None,
-                   trace: str | None = None, closest_keypoint_m: float | None = None) -> dict:
+                   trace: str | None = None, closest_keypoint_m: float | None = None,
+                   body_contact_steps: int | None = None) -> dict:
     """The episode record (docs/scenarios.md) from one episode's outcome and its robot_hal.loop.EpisodeLog;
     the in-process runner and the networked one (studies.remote_eval) both write it. `closest_keypoint_m`:
-    the TCP's nearest approach to the task's keypoints over the episode (twin-only; None without them)."""
+    the TCP's nearest approach to the task's keypoints over the episode (twin-only; None without them);
+    `body_contact_steps`: control steps that ended with the robot's chassis, torso or head touching the table or
+    a task object (twin-only, `sim.world.World.body_contact`; None where the runner cannot see contacts)."""
     lat = log.latency * 1e3
     return {
         "task": spec.task,
@@ -159,6 +163,7 @@ def episode_record(spec: EpisodeSpec, policy_ref: str, policy_name: str | None, 
         "latency_ms_mean": float(lat.mean()),
         "refused": log.n_refused,
         "clipped": log.n_clipped,
+        "body_contact_steps": body_contact_steps,
         "duration_s": round(duration_s, 3),
         "video": video,
         "trace": trace,

@@ -185,3 +185,17 @@ def test_empty_run_is_an_error(tmp_path):
     (tmp_path / "episodes.jsonl").write_text("")
     with pytest.raises(ValueError, match="no episodes"):
         write_report(tmp_path)
+
+
+def test_body_contact_counts_episodes_and_is_a_dash_where_no_record_has_it(tmp_path):
+    recs = [r for r in _records(np.random.default_rng(2)) if r["task"] == "take_kettle"]
+    assert summarize(recs)[0].body_contact_episodes is None  # records from before the field
+    for i, r in enumerate(recs):
+        r["body_contact_steps"] = [0, 0, 7, 0, 12][i % 5]
+    row = summarize(recs)[0]
+    assert row.body_contact_episodes == 20  # 2 of every 5 of the 50 episodes
+    assert "| 20 |" in to_markdown([row])
+    recs[0]["body_contact_steps"] = -1
+    _write_jsonl(tmp_path / "episodes.jsonl", recs)
+    with pytest.raises(Exception, match="body_contact_steps"):
+        load_episodes(tmp_path)

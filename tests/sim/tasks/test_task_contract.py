@@ -1,6 +1,7 @@
 """The task contract, run over every task in the registry (sim.tasks.TASK_REGISTRY): a task is
 registered under its name with two stages; nothing is achieved at the start; its scripted expert
-succeeds on every stage without a clipped target, twice identically from the same seed; and a
+succeeds on every stage without a clipped target and without its body touching the furniture, twice
+identically from the same seed, while a base that drives on past the working pose is counted touching; and a
 latched stage (`Task.latched_stages`), once reached, stays reached. A new task passes this by adding
 one row to EXPERT_RUNS; its own geometry and stage checks stay in its own test file."""
 from __future__ import annotations
@@ -50,6 +51,7 @@ def test_the_expert_succeeds_deterministically_and_latched_stages_stay(name):
             ep = run_task_episode(w, expert, 150)
             runs.append((ep.log.final_motor.copy(), ep.flags.copy()))
             assert ep.log.n_clipped == 0, "the expert's targets fit the safety limits"
+            assert ep.body_contact_steps == 0, "the expert's chassis, torso and head never touch the furniture"
             assert extra(w, expert)
     (m0, f0), (m1, f1) = runs
     np.testing.assert_array_equal(m0, m1)
@@ -93,3 +95,26 @@ def test_a_later_stage_counts_only_after_the_earlier_ones(name, monkeypatch):
             return w.task.flags
         monkeypatch.setattr(w.task, "update", both)
         assert run_task_episode(w, Still(), 2).success
+
+
+@pytest.mark.parametrize("name", sorted(TASK_REGISTRY))
+def test_a_base_that_drives_on_into_the_furniture_is_counted(name):
+    """World.body_contact: a base told to keep driving forward (0.05 m a step from the 50 cm start) meets
+    the table or the task's furniture, and the episode counts the steps it ends touching them."""
+    from robot_hal.loop import PolicyAction
+
+    class DriveOn:
+        def reset(self):
+            self.target = None
+
+        def step(self, obs):
+            if self.target is None:
+                self.target = np.array(obs.motor, dtype=np.float64)
+            self.target = self.target.copy()
+            self.target[9] += 0.05
+            return PolicyAction(self.target)
+
+    with World(WorldConfig(task=name, seed=0, render=False)) as w:
+        ep = run_task_episode(w, DriveOn(), 40)
+        assert ep.body_contact_steps > 0
+        assert ep.log.base_distance < 40 * 0.05 - 0.1  # the furniture stopped it short of the commanded 2 m
