@@ -83,8 +83,8 @@ def collect_command(task: str, n_eps: int, data_dir: str) -> str:
     return " ".join(parts)
 
 
-def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, name: str | None = None,
-                  ref: tuple[float, str] = (MSA_REFERENCE_MIN, "`runs/tk-scale216`")) -> None:
+def ship_baseline(run: Path, src: Path, meta: dict, command: str, notes: str, name: str | None,
+                  ref: tuple[float, str]) -> None:
     """checkpoints/<task>/<variant>/ with a baseline model card (size, reductions, budget, validation);
     `ref`: (minutes, where from) of the MSARNN recipe its compute is compared with."""
     ref_min, ref_label = ref
@@ -159,11 +159,14 @@ def run_wall_s(run: Path) -> float:
     """Wall seconds of an MSARNN run: the sum of its stages' (stages.json: each stage's own clock, losses.csv
     restarts it), else the last training row of losses.csv."""
     stages_json = run / "stages.json"
-    if stages_json.is_file():
-        stages = json.loads(stages_json.read_text())
-        return sum(float(st.get("wall_s_this_session", 0.0)) + float(st.get("cache_s", 0.0)) for st in stages.values())
-    train = [r for r in csv.DictReader(open(run / "losses.csv")) if r["split"] == "train"]
-    return float(train[-1]["elapsed_s"]) if train else float("nan")
+    try:
+        if stages_json.is_file():
+            stages = json.loads(stages_json.read_text())
+            return sum(float(st.get("wall_s_this_session", 0.0)) + float(st.get("cache_s", 0.0)) for st in stages.values())
+        train = [r for r in csv.DictReader(open(run / "losses.csv")) if r["split"] == "train"]
+        return float(train[-1]["elapsed_s"]) if train else float("nan")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        raise SystemExit(f"{run}: its stages.json / losses.csv give no wall time ({type(e).__name__}: {e})") from None
 
 
 def main() -> None:

@@ -93,15 +93,16 @@ def run_task_episode(world: World, policy: Policy, horizon: int, on_step: Callab
     task = world.task
     steps = TaskSteps(world)
     flags: list[np.ndarray] = []
-    contacts = [0]
+    contacts = 0
 
     def _on_step(t, obs, action, res):
+        nonlocal contacts
         f = steps.after_command()
         flags.append(f)
-        contacts[0] += world.body_contact()
+        contacts += world.body_contact()
         if on_step is not None:
             on_step(t, obs, action, res, f)
 
     log = run_episode(world.robot, policy, horizon, home=steps.home(), on_step=_on_step)
     return TaskEpisode(task=task.name, stage_names=tuple(task.stage_names), flags=np.array(flags, dtype=bool).reshape(-1, len(task.stage_names)), log=log,
-                       body_contact_steps=contacts[0])
+                       body_contact_steps=contacts)

@@ -141,7 +141,7 @@ def _check_record(rec: Any, where: str, required: tuple[str, ...] = REQUIRED_FIE
         raise ReportError(f"{where}: field 'success': expected true/false, got {rec['success']!r}")
     for k in ("refused", "clipped", "body_contact_steps"):
         v = rec.get(k)
-        ok = v is None or isinstance(v, bool) or (isinstance(v, int) and 0 <= v < 2**63) or isinstance(v, list)
+        ok = v is None or isinstance(v, bool) or (isinstance(v, int) and 0 <= v < 2**63) or (isinstance(v, list) and k != "body_contact_steps")
         if not ok:
             raise ReportError(f"{where}: field {k!r}: expected a count (integer >= 0), got {v!r}")
     fps = rec.get("fingerprints")

@@ -35,3 +35,10 @@ def test_run_wall_s_sums_a_staged_runs_stages_and_falls_back_to_losses_csv(tmp_p
     plain.mkdir()
     (plain / "losses.csv").write_text("step,split,elapsed_s\n10,train,30.5\n10,val,31.0\n20,train,61.0\n")
     assert mod.run_wall_s(plain) == 61.0
+
+
+def test_run_wall_s_of_a_truncated_stages_json_is_a_one_line_error_naming_the_run(tmp_path):
+    import pytest
+    (tmp_path / "stages.json").write_text('{"stage1": {"wall_s_this')
+    with pytest.raises(SystemExit, match="stages.json / losses.csv give no wall time"):
+        load_script("ship_checkpoint").run_wall_s(tmp_path)
